@@ -16,6 +16,7 @@ from mpsflow.solvers.multigrid import (
     _jacobi_radius,
     aggregates,
     aggregation_setup,
+    RowSlots,
     spgemm,
     triple,
 )
@@ -183,11 +184,24 @@ def test_sparse_product_matches_scipy(systems):
     # some rows do not fit the room the hint gives them
     short = lengths.copy()
     short[::7] = 0
-    for hint in (lengths, short):
+    few = lengths.copy()
+    few[::97] = 0
+    for hint in (lengths, short, few):
         again, got = spgemm(A, P, hint)
         assert np.array_equal(got, lengths)
         assert abs(again - (A @ P)).max() <= 1e-12 * abs(ref).max()
         assert np.all(np.diff(again.indices[again.indptr[5]:again.indptr[6]]) > 0)
+        # left in its room (rows with gaps; the few misfits in spare room at the end,
+        # too many of them give exact arrays), and read by the next product: the same
+        # coarse matrix
+        slotted, got = spgemm(A, P, hint, sort=False, slots=True)
+        assert isinstance(slotted, RowSlots)
+        assert np.array_equal(got, lengths)
+        assert np.array_equal(slotted.ends - slotted.starts, lengths)
+        in_room = slotted.indices.shape[0] > lengths.sum()
+        assert in_room == (hint is not short)
+        C2, _ = spgemm(R, slotted)
+        assert abs(C2 - ref).max() <= 1e-12 * abs(ref).max()
 
 
 def test_every_row_has_a_coarse_representation(systems):

@@ -28,6 +28,7 @@ import numba
 import numpy as np
 
 from . import __version__
+from .allocator import LARGE_RUN, return_freed_memory
 from .cases import CaseSetup
 from .kernels.operators import lattice_reference
 from .neighbors import NeighborList
@@ -163,6 +164,8 @@ class Simulation:
         self.setup = setup
         self.model = build_model(params, setup)
         particles = setup.particles
+        if particles.n >= LARGE_RUN:
+            return_freed_memory()  # see mpsflow.allocator
         for wall in self.model.moving_walls:
             wall.bind(particles)
         nl = NeighborList(params.cutoff, params.skin * params.particle_distance,

@@ -20,6 +20,8 @@ depend on the number of threads.  The coarsest level is solved with a dense inve
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numba as nb
 import numpy as np
 import scipy.linalg
@@ -33,17 +35,18 @@ BLOCK = 1024
 
 
 @nb.njit(cache=True, parallel=True)
-def _spgemm_count(xp, xi, yp, yi, ncols, rows, counts, chunk):
-    """``counts[t]``: the length of row ``rows[t]`` of ``X @ Y``."""
+def _spgemm_count(xs, xe, xi, ys, ye, yi, ncols, rows, counts, chunk):
+    """``counts[t]``: the length of row ``rows[t]`` of ``X @ Y`` (row ``i`` of a matrix
+    is ``indices[s[i]:e[i]]``, see :class:`RowSlots`)."""
     m = rows.shape[0]
     for c in nb.prange((m + chunk - 1) // chunk):
         mark = np.full(ncols, -1, np.int64)
         for t in range(c * chunk, min(m, (c + 1) * chunk)):
             i = rows[t]
             cnt = 0
-            for k in range(xp[i], xp[i + 1]):
+            for k in range(xs[i], xe[i]):
                 r = xi[k]
-                for q in range(yp[r], yp[r + 1]):
+                for q in range(ys[r], ye[r]):
                     j = yi[q]
                     if mark[j] != i:
                         mark[j] = i
@@ -52,21 +55,23 @@ def _spgemm_count(xp, xi, yp, yi, ncols, rows, counts, chunk):
 
 
 @nb.njit(cache=True, parallel=True)
-def _spgemm_fill(xp, xi, xv, yp, yi, yv, ncols, rows, cp, ci, cv, lengths, sort, chunk):
-    """Row ``i = rows[t]`` of ``X @ Y`` into the slot ``cp[i]:cp[i + 1]`` (``rows``
-    ascending); ``lengths[i]`` receives its length, or -1 if it did not fit."""
+def _spgemm_fill(xs, xe, xi, xv, ys, ye, yi, yv, ncols, rows, cs, ce, ci, cv, lengths, sort,
+                 chunk):
+    """Row ``i = rows[t]`` of ``X @ Y`` into the slot ``cs[i]:ce[i]``; ``lengths[i]``
+    receives its length, or -1 if it did not fit.  The slots must ascend with ``t``
+    (a marker before ``cs[i]`` is then one of an earlier row)."""
     m = rows.shape[0]
     for c in nb.prange((m + chunk - 1) // chunk):
         mark = np.full(ncols, -1, np.int64)
         for t in range(c * chunk, min(m, (c + 1) * chunk)):
             i = rows[t]
-            start = cp[i]
-            stop = cp[i + 1]
+            start = cs[i]
+            stop = ce[i]
             p = start
-            for k in range(xp[i], xp[i + 1]):
+            for k in range(xs[i], xe[i]):
                 r = xi[k]
                 a = xv[k]
-                for q in range(yp[r], yp[r + 1]):
+                for q in range(ys[r], ye[r]):
                     j = yi[q]
                     at = mark[j]
                     if at < start:
@@ -100,11 +105,11 @@ def _spgemm_fill(xp, xi, xv, yp, yi, yv, ncols, rows, cp, ci, cv, lengths, sort,
 
 
 @nb.njit(cache=True, parallel=True)
-def _compact(cp, ci, cv, lengths, out_p, out_i, out_v):
+def _compact(cs, ci, cv, lengths, out_p, out_i, out_v):
     """Copy the rows that fitted (``lengths >= 0``) from their slots to ``out``."""
     for i in nb.prange(lengths.shape[0]):
         d = out_p[i]
-        s = cp[i]
+        s = cs[i]
         for t in range(lengths[i]):
             out_i[d + t] = ci[s + t]
             out_v[d + t] = cv[s + t]
@@ -116,46 +121,89 @@ def _chunk(rows: int) -> int:
     return max(64, -(-rows // 64))
 
 
-def spgemm(X: sp.csr_matrix, Y: sp.csr_matrix, hint: np.ndarray | None = None,
-           sort: bool = True) -> tuple[sp.csr_matrix, np.ndarray]:
+class RowSlots(NamedTuple):
+    """A sparse matrix whose row ``i`` is ``indices[starts[i]:ends[i]]`` (with ``data``
+    alongside): CSR where the rows may have gaps between them.  A product that is only
+    read by the next product is left in this form, saving the copy into exact arrays
+    (and the second allocation, at the memory peak of the step)."""
+
+    starts: np.ndarray  # int64
+    ends: np.ndarray  # int64
+    indices: np.ndarray  # uint32
+    data: np.ndarray  # float64
+    shape: tuple[int, int]
+
+
+def _rows(M) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(starts, ends, indices, data)`` of a CSR matrix or :class:`RowSlots`."""
+    if isinstance(M, RowSlots):
+        return M.starts, M.ends, M.indices, M.data
+    p, i, v = triple(M)
+    return p[:-1], p[1:], i, v
+
+
+def spgemm(X, Y, hint: np.ndarray | None = None, sort: bool = True,
+           slots: bool = False):
     """``(X @ Y, row lengths)``, rows computed in a fixed order, columns sorted if
-    ``sort``.  ``hint`` (the row lengths of an earlier, similar product) saves most of
-    the counting pass: each row gets that much room plus a small margin, and only the rows
-    that do not fit are counted and computed again."""
+    ``sort``.  ``X`` and ``Y`` are CSR matrices or :class:`RowSlots`.  ``hint`` (the
+    row lengths of an earlier, similar product) saves most of the counting pass: each
+    row gets that much room plus a small margin, and only the rows that do not fit are
+    counted and computed again (into spare room at the end).  With ``slots`` and a
+    hint, the product is returned as :class:`RowSlots` in that room, otherwise as an
+    exact CSR matrix."""
     m, ncols = X.shape[0], Y.shape[1]
-    xp, xi, xv = triple(X)
-    yp, yi, yv = triple(Y)
+    xs, xe, xi, xv = _rows(X)
+    ys, ye, yi, yv = _rows(Y)
     every = np.arange(m, dtype=np.int64)
     lengths = np.empty(m, np.int64)
     if hint is None or hint.shape[0] != m:
         counts = np.zeros(m, np.int64)
-        _spgemm_count(xp, xi, yp, yi, ncols, every, counts, _chunk(m))
+        _spgemm_count(xs, xe, xi, ys, ye, yi, ncols, every, counts, _chunk(m))
         indptr = np.zeros(m + 1, np.int64)
         np.cumsum(counts, out=indptr[1:])
         ci = np.empty(indptr[-1], np.int32)
         cv = np.empty(indptr[-1])
-        _spgemm_fill(xp, xi, xv, yp, yi, yv, ncols, every, indptr, ci.view(np.uint32), cv,
-                     lengths, sort, _chunk(m))
-        return sp.csr_matrix((cv, ci, indptr), shape=(m, ncols)), lengths
+        _spgemm_fill(xs, xe, xi, xv, ys, ye, yi, yv, ncols, every, indptr[:-1], indptr[1:],
+                     ci.view(np.uint32), cv, lengths, sort, _chunk(m))
+        C = sp.csr_matrix((cv, ci, indptr), shape=(m, ncols))
+        if slots:
+            C = RowSlots(indptr[:-1], indptr[1:], ci.view(np.uint32), cv, (m, ncols))
+        return C, lengths
     room = np.zeros(m + 1, np.int64)
     np.cumsum(hint + 2 + hint // 16, out=room[1:])
-    ti = np.empty(room[-1], np.uint32)
-    tv = np.empty(room[-1])
-    _spgemm_fill(xp, xi, xv, yp, yi, yv, ncols, every, room, ti, tv, lengths, sort, _chunk(m))
+    spare = int(room[-1]) // 16 + 64 if slots else 0
+    ti = np.empty(room[-1] + spare, np.uint32)
+    tv = np.empty(room[-1] + spare)
+    starts, ends = room[:-1], room[1:]
+    _spgemm_fill(xs, xe, xi, xv, ys, ye, yi, yv, ncols, every, starts, ends, ti, tv, lengths,
+                 sort, _chunk(m))
     misfits = np.flatnonzero(lengths < 0)
-    fitted = lengths.copy()
     if misfits.size:
         counts = np.zeros(misfits.size, np.int64)
-        _spgemm_count(xp, xi, yp, yi, ncols, misfits, counts, _chunk(misfits.size))
+        _spgemm_count(xs, xe, xi, ys, ye, yi, ncols, misfits, counts, _chunk(misfits.size))
+    if slots:
+        if misfits.size:
+            need = np.cumsum(counts)
+            if need[-1] > spare:  # not enough spare room: exact arrays after all
+                return spgemm(X, Y, None, sort, slots)
+            starts, ends = starts.copy(), ends.copy()
+            ends[misfits] = room[-1] + need
+            starts[misfits] = ends[misfits] - counts
+            _spgemm_fill(xs, xe, xi, xv, ys, ye, yi, yv, ncols, misfits, starts, ends, ti,
+                         tv, lengths, sort, _chunk(misfits.size))
+        ends = starts + lengths
+        return RowSlots(starts, ends, ti, tv, (m, ncols)), lengths
+    fitted = lengths.copy()
+    if misfits.size:
         lengths[misfits] = counts
     indptr = np.zeros(m + 1, np.int64)
     np.cumsum(lengths, out=indptr[1:])
     ci = np.empty(indptr[-1], np.int32)
     cv = np.empty(indptr[-1])
-    _compact(room, ti, tv, fitted, indptr, ci.view(np.uint32), cv)
+    _compact(starts, ti, tv, fitted, indptr, ci.view(np.uint32), cv)
     if misfits.size:
-        _spgemm_fill(xp, xi, xv, yp, yi, yv, ncols, misfits, indptr, ci.view(np.uint32), cv,
-                     fitted, sort, _chunk(misfits.size))
+        _spgemm_fill(xs, xe, xi, xv, ys, ye, yi, yv, ncols, misfits, indptr[:-1], indptr[1:],
+                     ci.view(np.uint32), cv, fitted, sort, _chunk(misfits.size))
     return sp.csr_matrix((cv, ci, indptr), shape=(m, ncols)), lengths
 
 
@@ -588,8 +636,9 @@ class Hierarchy:
             mats.append(triple(current) + triple(P) + triple(R))
             dinvs.append(_inverse_diagonal(current))
             ap_hint, rap_hint = self._hints[lv]
-            AP, ap_hint = spgemm(current, P, ap_hint, sort=False)
+            AP, ap_hint = spgemm(current, P, ap_hint, sort=False, slots=True)
             current, rap_hint = spgemm(R, AP, rap_hint)
+            del AP
             self._hints[lv] = (ap_hint, rap_hint)
         none = triple(sp.csr_matrix((0, 0)))
         mats.append(triple(current) + none + none)
