@@ -143,7 +143,7 @@ class RunStatistics:
 
 StepCallback = Callable[["Simulation", StepInfo], None]
 
-_STATE_ARRAYS = ("eddy_viscosity", "sps_k")
+_STATE_ARRAYS = ("eddy_viscosity", "sps_k", "pressure_guess")
 
 
 def _default_bounds(particles: Particles, d0: float) -> tuple[np.ndarray, np.ndarray]:
@@ -292,7 +292,10 @@ class Simulation:
         for name, value in restored.arrays().items():
             getattr(self.particles, name)[...] = value
         for name in _STATE_ARRAYS:
-            getattr(self.state, name)[...] = arrays[f"state.{name}"]
+            if f"state.{name}" in arrays:
+                getattr(self.state, name)[...] = arrays[f"state.{name}"]
+        if "state.pressure_guess" not in arrays:  # an older checkpoint
+            self.state.pressure_guess[...] = self.particles.pressure[self.state.rows]
         self.state.time = float(scalars["time"])
         self.state.step = int(scalars["step"])
         self.output_count = int(scalars["output_count"])
