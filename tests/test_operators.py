@@ -241,3 +241,22 @@ def test_max_speed_over_fluid_and_moving_walls(rng):
     moving = fluid | (group >= 0)
     assert stages.max_speed(vel, fluid, group) == np.sqrt((vel[moving] ** 2).sum(axis=1).max())
     assert stages.max_speed(vel, np.zeros(50, bool), np.full(50, -1)) == 0.0
+
+
+def test_bounding_box_and_outside_box_match_numpy(rng):
+    """The compiled box reductions give NumPy's results exactly (NaN included)."""
+    for dim in (2, 3):
+        pos = rng.standard_normal((500, dim))
+        lo, hi = stages.bounding_box(pos)
+        assert np.array_equal(lo, pos.min(axis=0)) and np.array_equal(hi, pos.max(axis=0))
+        pos[17, 1] = np.nan
+        lo, hi = stages.bounding_box(pos)
+        assert np.array_equal(lo, pos.min(axis=0), equal_nan=True)
+        assert np.isnan(lo[1]) and np.isnan(hi[1]) and np.isfinite(lo[0])
+        mask = rng.random(500) < 0.7
+        box_lo, box_hi = -np.full(dim, 1.5), np.full(dim, 1.2)
+        outside = mask & np.any((pos < box_lo) | (pos > box_hi), axis=1)
+        count, first = stages.outside_box(pos, mask, box_lo, box_hi)
+        assert count == np.count_nonzero(outside) > 0
+        assert first == np.flatnonzero(outside)[0]
+        assert stages.outside_box(pos, mask, -np.full(dim, 9.0), np.full(dim, 9.0)) == (0, -1)

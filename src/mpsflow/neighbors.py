@@ -20,6 +20,8 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
+from .kernels.stages import bounding_box
+
 SUBDIVISION = 2  # cells per search radius: a (2k+1)**dim stencil of cells r/k wide
 
 
@@ -300,8 +302,7 @@ def _grid(pos, radius, period, lower):
     """Cell widths, counts and origin of the search grid (``SUBDIVISION`` cells per
     radius; periodic directions get a whole number of cells per period)."""
     n, dim = pos.shape
-    lo = pos.min(axis=0).copy() if n else np.zeros(dim)
-    hi = pos.max(axis=0) if n else np.zeros(dim)
+    lo, hi = bounding_box(pos) if n else (np.zeros(dim), np.zeros(dim))
     for d in range(dim):
         if period[d] > 0.0 and np.floor(period[d] / radius) < 3:
             raise ValueError(

@@ -31,6 +31,7 @@ from . import __version__
 from .allocator import LARGE_RUN, return_freed_memory
 from .cases import CaseSetup
 from .kernels.operators import lattice_reference
+from .kernels.stages import outside_box
 from .neighbors import NeighborList
 from .params import Parameters
 from .particles import Particles
@@ -343,10 +344,9 @@ class Simulation:
         p = self.particles
         self.check_finite()
         lo, hi = self.bounds
-        outside = self.state.fluid & np.any((p.pos < lo) | (p.pos > hi), axis=1)
-        n_out = int(np.count_nonzero(outside))
+        n_out, i = outside_box(p.pos, self.state.fluid, np.asarray(lo, np.float64),
+                               np.asarray(hi, np.float64))
         if n_out > self.stats.lost:
-            i = int(np.nonzero(outside)[0][0])
             self.stats.lost = n_out
             self._health(h.out_of_bounds, f"{n_out} fluid particle(s) outside the domain box "
                          f"{lo.tolist()}..{hi.tolist()}, e.g. particle {i} at "

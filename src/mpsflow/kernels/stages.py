@@ -94,3 +94,47 @@ def max_speed(vel, fluid, group):
             if u2 > best:
                 best = u2
     return np.sqrt(best)
+
+
+@nb.njit(cache=True)
+def bounding_box(pos):
+    """``(lo, hi)``: the smallest and largest coordinate in every direction (NaN in a
+    direction where some coordinate is NaN, as ``pos.min(axis=0)`` gives; NumPy's
+    reduction along the long axis of an ``(N, dim)`` array is about 40 times slower)."""
+    n, dim = pos.shape
+    lo = np.full(dim, np.inf)
+    hi = np.full(dim, -np.inf)
+    bad = np.zeros(dim, dtype=np.bool_)
+    for i in range(n):
+        for d in range(dim):
+            x = pos[i, d]
+            if x < lo[d]:
+                lo[d] = x
+            if x > hi[d]:
+                hi[d] = x
+            if x != x:
+                bad[d] = True
+    for d in range(dim):
+        if bad[d]:
+            lo[d] = np.nan
+            hi[d] = np.nan
+    return lo, hi
+
+
+@nb.njit(cache=True)
+def outside_box(pos, mask, lo, hi):
+    """``(count, first)``: how many particles of ``mask`` lie outside ``[lo, hi]`` in some
+    direction, and the lowest index among them (-1 if none)."""
+    n, dim = pos.shape
+    count = 0
+    first = -1
+    for i in range(n):
+        if not mask[i]:
+            continue
+        for d in range(dim):
+            if pos[i, d] < lo[d] or pos[i, d] > hi[d]:
+                count += 1
+                if first < 0:
+                    first = i
+                break
+    return count, first
