@@ -72,27 +72,3 @@ def test_thread_count_does_not_change_results():
         sim.run()
         positions.append(sim.particles.pos.copy())
     assert np.array_equal(positions[0], positions[1])
-
-
-def test_pressure_guess_is_the_unclipped_solution_and_is_checkpointed():
-    """The next solve starts from the last solution before clipping (state.pressure_guess):
-    in a dam break some particles have negative solutions that the pressure field shows as
-    0, and the guess and the clipped field agree everywhere else.  A checkpoint holds the
-    guess; one written before it existed restores it from the pressure field."""
-    case = get_case("dam-break")
-    params = case.parameters(particle_distance=0.146 / 12, end_time=0.06)
-    sim = Simulation(params, case.build(params))
-    sim.run()
-    s = sim.state
-    clipped = sim.particles.pressure[s.rows]
-    assert np.any(s.pressure_guess < 0.0)
-    assert np.array_equal(clipped, np.maximum(s.pressure_guess, 0.0))
-    arrays, scalars = sim.checkpoint_data()
-    assert np.array_equal(arrays["state.pressure_guess"], s.pressure_guess)
-    again = Simulation(params, case.build(params))
-    again.restore(arrays, scalars)
-    assert np.array_equal(again.state.pressure_guess, s.pressure_guess)
-    del arrays["state.pressure_guess"]
-    older = Simulation(params, case.build(params))
-    older.restore(arrays, scalars)
-    assert np.array_equal(older.state.pressure_guess, clipped)

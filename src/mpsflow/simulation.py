@@ -144,7 +144,7 @@ class RunStatistics:
 
 StepCallback = Callable[["Simulation", StepInfo], None]
 
-_STATE_ARRAYS = ("eddy_viscosity", "sps_k", "pressure_guess")
+_STATE_ARRAYS = ("eddy_viscosity", "sps_k")
 
 
 def _default_bounds(particles: Particles, d0: float) -> tuple[np.ndarray, np.ndarray]:
@@ -293,10 +293,7 @@ class Simulation:
         for name, value in restored.arrays().items():
             getattr(self.particles, name)[...] = value
         for name in _STATE_ARRAYS:
-            if f"state.{name}" in arrays:
-                getattr(self.state, name)[...] = arrays[f"state.{name}"]
-        if "state.pressure_guess" not in arrays:  # an older checkpoint
-            self.state.pressure_guess[...] = self.particles.pressure[self.state.rows]
+            getattr(self.state, name)[...] = arrays[f"state.{name}"]
         self.state.time = float(scalars["time"])
         self.state.step = int(scalars["step"])
         self.output_count = int(scalars["output_count"])

@@ -99,9 +99,6 @@ class State:
     mass: np.ndarray = field(init=False)
     divergence: np.ndarray = field(init=False)
     dry: np.ndarray = field(init=False)  # walls with no fluid within re_laplacian
-    # the last solution of the pressure equation, before any clipping: the next
-    # solve's initial guess (one CG iteration in ten fewer than from the clipped one)
-    pressure_guess: np.ndarray = field(init=False)
 
     def __post_init__(self):
         p = self.particles
@@ -124,7 +121,6 @@ class State:
         self.mass = np.ones(p.n)
         self.divergence = np.zeros(p.n)
         self.dry = np.zeros(p.n, dtype=np.bool_)
-        self.pressure_guess = p.pressure[rows].copy()
 
 
 def short_radius(model: Model) -> float:
@@ -189,8 +185,7 @@ def detect_free_surface(model: Model, s: State) -> None:
 
 
 def solve_pressure(model: Model, s: State, dt: float) -> SolveInfo:
-    """Stage 5: assemble and solve the pressure Poisson equation, warm-started from
-    the last solution (before negative pressures were clipped)."""
+    """Stage 5: assemble and solve the pressure Poisson equation (warm start)."""
     p = s.particles
     nl = s.neighbors
     divergence = None
@@ -210,8 +205,8 @@ def solve_pressure(model: Model, s: State, dt: float) -> SolveInfo:
     mark_dry_walls(p.pos, nl.offsets, nl.indices, model.re_laplacian, model.period, s.solid,
                    s.fluid, s.dry)
     rhs[s.row_of[s.dry]] = 0.0
-    x, info = s.solver.solve(A, rhs, s.pressure_guess)
-    s.pressure_guess[...] = x
+    x0 = p.pressure[s.rows] if s.n_rows < p.n else p.pressure
+    x, info = s.solver.solve(A, rhs, x0)
     if s.n_rows < p.n:
         p.pressure[s.rows] = x
         p.pressure[s.dummies] = 0.0
