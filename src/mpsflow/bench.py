@@ -197,9 +197,9 @@ def run_one(spec: dict) -> dict:
     import numpy as np
 
     from . import config
+    from .allocator import applied_threshold
     from .io.output import OutputWriter
     from .simulation import Simulation
-    from .allocator import applied_threshold
     from .solvers.linear import make_linear_solver
 
     baseline = _status_bytes("VmRSS") or _peak_rss_bytes()

@@ -31,18 +31,30 @@ def explicit_acceleration(pos, vel, offsets, indices, re, coef, period, fluid, f
             for d in range(dim):
                 acc[i, d] = force[i, d]
             continue
-        for d in range(dim):
-            acc[i, d] = 0.0
+        # the sums in registers, one per direction (dim <= 3): written to ``acc`` in
+        # the loop they were stored and loaded again for every pair
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        u0 = vel[i, 0]
+        u1 = vel[i, 1] if dim > 1 else 0.0
+        u2 = vel[i, 2] if dim > 2 else 0.0
         for k in range(offsets[i], offsets[i + 1]):
             j = indices[k]
             r2 = distance_sq(pos, i, j, period)
             if r2 > re2 or r2 <= 0.0:
                 continue
             w = re / np.sqrt(r2) - 1.0
-            for d in range(dim):
-                acc[i, d] += (vel[j, d] - vel[i, d]) * w
-        for d in range(dim):
-            acc[i, d] = coef * acc[i, d] + force[i, d] + gravity[d]
+            s0 += (vel[j, 0] - u0) * w
+            if dim > 1:
+                s1 += (vel[j, 1] - u1) * w
+            if dim > 2:
+                s2 += (vel[j, 2] - u2) * w
+        acc[i, 0] = coef * s0 + force[i, 0] + gravity[0]
+        if dim > 1:
+            acc[i, 1] = coef * s1 + force[i, 1] + gravity[1]
+        if dim > 2:
+            acc[i, 2] = coef * s2 + force[i, 2] + gravity[2]
 
 
 @nb.njit(cache=True, parallel=True)
