@@ -13,10 +13,10 @@ from mpsflow.solvers.assembly import assemble_ppe, ppe_matrix
 from mpsflow.solvers.linear import METHODS, CompiledAMG, make_linear_solver
 from mpsflow.solvers.multigrid import (
     Hierarchy,
+    RowSlots,
     _jacobi_radius,
     aggregates,
     aggregation_setup,
-    RowSlots,
     spgemm,
     triple,
 )
