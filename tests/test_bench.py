@@ -52,3 +52,20 @@ def test_arguments():
                               "dam-break-5k", "--solver", "cg", "--set", "skin=0.5"])
     assert args.quick and args.json == "x.json" and args.cases == ["dam-break-5k"]
     assert args.threads == "1" and args.solver == "cg" and args.set == ["skin=0.5"]
+
+
+def test_interleaved_thread_counts_share_one_run():
+    """Rounds of 2 steps at 1 and 2 threads on one simulation: per count the best round's
+    median, and speed-ups as the ratios of those figures and round by round."""
+    spec = {"name": "tiny", "case": "hydrostatic", "particle_distance": 0.02, "threads": 2,
+            "steps": 2, "warmup": 1, "solver": None, "overrides": [("end_time", 0.5)]}
+    r = bench.run_interleaved(spec, (1, 2), rounds=3)
+    assert r["interleaved"] and r["threads"] == [1, 2] and r["rounds"] == 3
+    per = r["us_per_particle_step_rounds"]
+    assert len(per["1"]) == len(per["2"]) == 3 and min(per["1"] + per["2"]) > 0.0
+    assert r["us_per_particle_step"] == {"1": min(per["1"]), "2": min(per["2"])}
+    assert r["speedup"]["1"] == 1.0
+    assert r["speedup"]["2"] == r["us_per_particle_step"]["1"] / r["us_per_particle_step"]["2"]
+    assert r["speedup_rounds"]["2"] == [a / b for a, b in zip(per["1"], per["2"], strict=True)]
+    assert r["speedup_median"]["2"] == sorted(r["speedup_rounds"]["2"])[1]
+    assert "interleaved, 3 rounds" in bench.summary_table([r])

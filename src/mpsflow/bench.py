@@ -187,6 +187,30 @@ class _StageClock:
         return out
 
 
+def _simulation(spec: dict):
+    """``(simulation, parameters, solver method)`` of a benchmark ``spec``, with numba
+    set to ``spec["threads"]`` threads."""
+    import numba
+
+    from . import config
+    from .simulation import Simulation
+    from .solvers.linear import make_linear_solver
+
+    numba.set_num_threads(min(spec["threads"], numba.config.NUMBA_NUM_THREADS))
+    overrides = dict(spec["overrides"])
+    if spec.get("particle_distance") is not None:
+        overrides["particle_distance"] = spec["particle_distance"]
+    overrides["threads"] = spec["threads"]
+    definition, params = config.load_case(spec["case"], overrides)
+    sim = Simulation(params, config.build_setup(definition, params))
+    method = spec.get("solver") or params.solver.method
+    if method != params.solver.method:  # a method the parameter schema may not list yet
+        sim.state.solver = make_linear_solver(
+            method, params.solver.tolerance, params.solver.max_iterations,
+            params.solver.amg_reuse_steps)
+    return sim, params, method
+
+
 def run_one(spec: dict) -> dict:
     """Run one benchmark in this process; ``spec`` comes from :func:`_spec`."""
     import statistics
@@ -196,26 +220,11 @@ def run_one(spec: dict) -> dict:
     import numba
     import numpy as np
 
-    from . import config
     from .allocator import applied_threshold
     from .io.output import OutputWriter
-    from .simulation import Simulation
-    from .solvers.linear import make_linear_solver
 
     baseline = _status_bytes("VmRSS") or _peak_rss_bytes()
-    numba.set_num_threads(min(spec["threads"], numba.config.NUMBA_NUM_THREADS))
-    overrides = dict(spec["overrides"])
-    if spec.get("particle_distance") is not None:
-        overrides["particle_distance"] = spec["particle_distance"]
-    overrides["threads"] = spec["threads"]
-    definition, params = config.load_case(spec["case"], overrides)
-    setup = config.build_setup(definition, params)
-    sim = Simulation(params, setup)
-    method = spec.get("solver") or params.solver.method
-    if method != params.solver.method:  # a method the parameter schema may not list yet
-        sim.state.solver = make_linear_solver(
-            method, params.solver.tolerance, params.solver.max_iterations,
-            params.solver.amg_reuse_steps)
+    sim, params, method = _simulation(spec)
     n = sim.particles.n
     far = params.end_time
     t0 = time.perf_counter()
@@ -283,6 +292,55 @@ def run_one(spec: dict) -> dict:
     }
 
 
+def run_interleaved(spec: dict, threads: tuple[int, ...], rounds: int) -> dict:
+    """Thread counts compared in one process on a machine shared with other work.
+
+    Each of ``rounds`` rounds runs ``spec["steps"]`` steps at every count of
+    ``threads`` in turn, on the same simulation (so the counts of a round see nearly the
+    same flow).  ``us_per_particle_step`` holds, per count, the median step of its best
+    round (the least disturbed); ``speedup`` the ratio of the first count's figure to
+    each count's; ``speedup_rounds`` the same ratio round by round, a paired comparison
+    that a slow phase of the machine disturbs less (``speedup_median`` its median).
+    """
+    import statistics
+    import time
+
+    import numba
+
+    sim, params, method = _simulation({**spec, "threads": max(threads)})
+    n = sim.particles.n
+    far = params.end_time
+    for _ in range(1 + spec.get("warmup", 2)):  # compilation at the largest count
+        sim.advance(far)
+    for t in threads:  # and the first step at each
+        numba.set_num_threads(min(t, numba.config.NUMBA_NUM_THREADS))
+        sim.advance(far)
+    per_round: dict[int, list[float]] = {t: [] for t in threads}
+    for _ in range(rounds):
+        for t in threads:
+            numba.set_num_threads(min(t, numba.config.NUMBA_NUM_THREADS))
+            times = []
+            for _ in range(spec["steps"]):
+                t0 = time.perf_counter()
+                sim.advance(far)
+                times.append(time.perf_counter() - t0)
+            per_round[t].append(1e6 * statistics.median(times) / n)
+    best = {t: min(v) for t, v in per_round.items()}
+    first = threads[0]
+    ratios = {t: [a / b for a, b in zip(per_round[first], per_round[t], strict=True)]
+              for t in threads}
+    return {
+        "name": spec["name"], "case": spec["case"], "dim": params.dim, "particles": n,
+        "interleaved": True, "rounds": rounds, "steps_per_round": spec["steps"],
+        "threads": list(threads), "solver": method,
+        "us_per_particle_step": {str(t): v for t, v in best.items()},
+        "us_per_particle_step_rounds": {str(t): v for t, v in per_round.items()},
+        "speedup": {str(t): best[first] / best[t] for t in threads},
+        "speedup_rounds": {str(t): v for t, v in ratios.items()},
+        "speedup_median": {str(t): statistics.median(v) for t, v in ratios.items()},
+    }
+
+
 # ---------------------------------------------------------------- driver
 
 
@@ -318,8 +376,11 @@ def _run_worker(spec: dict, timeout: float | None) -> dict:
 def run_benchmarks(quick: bool = False, json_path: str | os.PathLike[str] | None = None,
                    cases: list[str] | None = None, threads: tuple[int, ...] = (1, 2),
                    overrides: dict | None = None, solver: str | None = None,
-                   echo=print) -> list[dict]:
-    """Run the benchmarks; return (and with ``json_path`` write) the records."""
+                   echo=print, interleave: int = 0) -> list[dict]:
+    """Run the benchmarks; return (and with ``json_path`` write) the records.
+
+    With ``interleave`` rounds, each case runs once, its thread counts taking turns
+    (:func:`run_interleaved`), instead of once per thread count."""
     chosen = [c for c in CASES if (c.quick or not quick)] if not cases else [
         c for c in CASES if c.name in cases or c.case in cases]
     if cases and not chosen:
@@ -328,6 +389,13 @@ def run_benchmarks(quick: bool = False, json_path: str | os.PathLike[str] | None
     records = []
     for case in chosen:
         spec = _spec(case, 1, quick, dict(overrides or {}), solver)
+        if interleave and not isinstance(spec, str):
+            record = _run_worker({**spec, "threads": max(threads),
+                                  "interleave": [list(threads), interleave]}, timeout=None)
+            records.append(record)
+            if echo is not None:
+                echo(json.dumps(record, sort_keys=True))
+            continue
         for t in threads:
             if isinstance(spec, str):
                 record = {"name": case.name, "case": case.case, "threads": t, "skipped": spec}
@@ -348,6 +416,15 @@ def summary_table(records: list[dict]) -> str:
             f"{'iters':>6} {'solve%':>6} {'B/particle':>10}")
     lines = [head, "-" * len(head)]
     for r in records:
+        if r.get("interleaved"):
+            for t in r["threads"]:
+                key = str(t)
+                lines.append(
+                    f"{r['name']:<20} {t:>3} {r['particles']:>8} "
+                    f"{r['us_per_particle_step'][key]:>9.2f}  interleaved, {r['rounds']} "
+                    f"rounds: speed-up {r['speedup'][key]:.2f} (best rounds), "
+                    f"{r['speedup_median'][key]:.2f} (median of rounds)")
+            continue
         if "us_per_particle_step" not in r:
             why = r.get("skipped") or r.get("error")
             lines.append(f"{r['name']:<20} {r['threads']:>3}  skipped: {why}")
@@ -373,6 +450,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="comma-separated numba thread counts (default 1,2)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="parameter override for every case, e.g. solver.tolerance=1e-4")
+    parser.add_argument("--interleave", type=int, default=0, metavar="ROUNDS",
+                        help="compare the thread counts in one process, taking turns for "
+                             "ROUNDS rounds (robust on a machine shared with other work)")
     parser.add_argument("--solver", metavar="METHOD",
                         help="pressure solver for every case (any method of "
                              "mpsflow.solvers.linear, listed in the parameters or not)")
@@ -386,7 +466,8 @@ def main(args: argparse.Namespace) -> int:
         key, _, value = item.partition("=")
         overrides[key] = parse_value(value)
     threads = tuple(int(t) for t in str(args.threads).split(","))
-    run_benchmarks(args.quick, args.json, args.cases, threads, overrides, args.solver)
+    run_benchmarks(args.quick, args.json, args.cases, threads, overrides, args.solver,
+                   interleave=args.interleave)
     return 0
 
 
@@ -396,7 +477,12 @@ def _cli(argv: list[str] | None = None) -> int:
     add_arguments(parser)
     args = parser.parse_args(argv)
     if args.worker:
-        print(json.dumps(run_one(json.loads(args.worker))))
+        spec = json.loads(args.worker)
+        if spec.get("interleave"):
+            counts, rounds = spec["interleave"]
+            print(json.dumps(run_interleaved(spec, tuple(counts), int(rounds))))
+        else:
+            print(json.dumps(run_one(spec)))
         return 0
     return main(args)
 
@@ -405,4 +491,5 @@ if __name__ == "__main__":
     sys.exit(_cli())
 
 
-__all__ = ["CASES", "BenchCase", "add_arguments", "main", "run_benchmarks", "run_one"]
+__all__ = ["CASES", "BenchCase", "add_arguments", "main", "run_benchmarks", "run_interleaved",
+           "run_one"]
