@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Protocol
 
+import numba
 import numpy as np
 
 from .kernels import operators as ops
@@ -21,6 +22,19 @@ from .physics.pressure_gradient import MinimumPressureGradient
 from .physics.walls import MovingWall, VelocityZone
 from .solvers.assembly import ppe_matrix
 from .solvers.linear import SolveInfo
+
+# Particles per task in the parallel loops over particles of the stages below: threads
+# take tasks as they finish instead of one equal share each, so loops whose work differs
+# from particle to particle (fluid against walls and dummies, which come last in the
+# arrays; free-surface rows of the pressure matrix) keep every thread busy.  Results do
+# not depend on it (each particle is written by one task).  The neighbour search and
+# the pressure solve keep numba's default: their loops run over a few blocks each.
+PARTICLE_CHUNK = 512
+
+
+def per_particle():
+    """Context for a stage's kernels: see :data:`PARTICLE_CHUNK`."""
+    return numba.parallel_chunksize(PARTICLE_CHUNK)
 
 
 class Closure(Protocol):
@@ -142,19 +156,21 @@ def explicit_forces(model: Model, s: State) -> None:
     """Stage 1a: ``acc = nu lap u + g + F_sps`` at fluid particles (eq. 9, explicit part)."""
     p = s.particles
     nl = s.neighbors
-    model.closure.acceleration(p.pos, p.vel, p.kind, nl.offsets, nl.indices, model.d0,
-                               model.n0_sps, model.period, s.sps_force, s.eddy_viscosity,
-                               s.sps_k)
     coef = model.viscosity * 2.0 * model.dim / (model.lambda0 * model.n0_laplacian)
-    stages.explicit_acceleration(p.pos, p.vel, nl.offsets, nl.indices, model.re_laplacian,
-                                 coef, model.period, s.fluid, s.sps_force, model.gravity,
-                                 s.acc)
+    with per_particle():
+        model.closure.acceleration(p.pos, p.vel, p.kind, nl.offsets, nl.indices, model.d0,
+                                   model.n0_sps, model.period, s.sps_force,
+                                   s.eddy_viscosity, s.sps_k)
+        stages.explicit_acceleration(p.pos, p.vel, nl.offsets, nl.indices,
+                                     model.re_laplacian, coef, model.period, s.fluid,
+                                     s.sps_force, model.gravity, s.acc)
 
 
 def predict(model: Model, s: State, dt: float) -> None:
     """Stage 1b: ``u* = u + dt acc``, ``r* = r + dt u*`` for fluid; walls follow their motion."""
     p = s.particles
-    stages.predict(p.pos, p.vel, s.acc, s.fluid, dt)
+    with per_particle():
+        stages.predict(p.pos, p.vel, s.acc, s.fluid, dt)
     for wall in model.moving_walls:
         wall.move(p, s.time, dt)
 
@@ -165,16 +181,19 @@ def collide(model: Model, s: State, dt: float) -> None:
         return
     p = s.particles
     nl = s.neighbors
-    ops.collision(p.pos, p.vel, nl.inner_offsets, nl.inner_indices, model.period, s.fluid,
-                  s.solid, model.collision_distance, model.restitution, s.mass, s.work)
-    stages.move_to_velocity(p.pos, p.vel, s.work, s.fluid, dt)
+    with per_particle():
+        ops.collision(p.pos, p.vel, nl.inner_offsets, nl.inner_indices, model.period,
+                      s.fluid, s.solid, model.collision_distance, model.restitution, s.mass,
+                      s.work)
+        stages.move_to_velocity(p.pos, p.vel, s.work, s.fluid, dt)
 
 
 def number_density(model: Model, s: State) -> None:
     """Stage 3: ``n*_i`` at the predicted positions (eq. 8)."""
     p = s.particles
-    ops.number_density(p.pos, s.neighbors.inner_offsets, s.neighbors.inner_indices,
-                       model.re_number_density, model.period, p.number_density)
+    with per_particle():
+        ops.number_density(p.pos, s.neighbors.inner_offsets, s.neighbors.inner_indices,
+                           model.re_number_density, model.period, p.number_density)
 
 
 def detect_free_surface(model: Model, s: State) -> None:
@@ -189,21 +208,22 @@ def solve_pressure(model: Model, s: State, dt: float) -> SolveInfo:
     p = s.particles
     nl = s.neighbors
     divergence = None
-    if model.mixed_source:
-        divergence = s.divergence
-        ops.vector_divergence(p.pos, p.vel, nl.inner_offsets, nl.inner_indices,
-                              model.re_gradient, model.n0_gradient, model.period,
-                              s.pressure_carrier, s.pressure_carrier, divergence)
-    A, rhs = ppe_matrix(
-        p.pos, nl.offsets, nl.indices, model.period, s.row_of, p.free_surface,
-        p.number_density, re=model.re_laplacian, n0_number_density=model.n0,
-        n0_laplacian=model.n0_laplacian, lambda0=model.lambda0, density=model.density, dt=dt,
-        relaxation=model.relaxation, compressibility=model.compressibility, n_rows=s.n_rows,
-        divergence=divergence)
-    # dry walls carry no source (physics/dry_walls.py)
-    s.dry[:] = False
-    mark_dry_walls(p.pos, nl.offsets, nl.indices, model.re_laplacian, model.period, s.solid,
-                   s.fluid, s.dry)
+    with per_particle():
+        if model.mixed_source:
+            divergence = s.divergence
+            ops.vector_divergence(p.pos, p.vel, nl.inner_offsets, nl.inner_indices,
+                                  model.re_gradient, model.n0_gradient, model.period,
+                                  s.pressure_carrier, s.pressure_carrier, divergence)
+        A, rhs = ppe_matrix(
+            p.pos, nl.offsets, nl.indices, model.period, s.row_of, p.free_surface,
+            p.number_density, re=model.re_laplacian, n0_number_density=model.n0,
+            n0_laplacian=model.n0_laplacian, lambda0=model.lambda0, density=model.density,
+            dt=dt, relaxation=model.relaxation, compressibility=model.compressibility,
+            n_rows=s.n_rows, divergence=divergence)
+        # dry walls carry no source (physics/dry_walls.py)
+        s.dry[:] = False
+        mark_dry_walls(p.pos, nl.offsets, nl.indices, model.re_laplacian, model.period,
+                       s.solid, s.fluid, s.dry)
     rhs[s.row_of[s.dry]] = 0.0
     x0 = p.pressure[s.rows] if s.n_rows < p.n else p.pressure
     x, info = s.solver.solve(A, rhs, x0)
@@ -234,10 +254,11 @@ def correct(model: Model, s: State, dt: float) -> None:
     sources = s.pressure_carrier
     if not model.surface_walls_in_gradient:
         sources = s.pressure_carrier & ~(p.free_surface & s.solid)
-    gradient.evaluate(p.pos, p.pressure, nl.inner_offsets, nl.inner_indices,
-                      model.re_gradient, model.n0_gradient, model.period, s.fluid, sources,
-                      s.pressure_carrier, s.work)
-    stages.pressure_correction(p.pos, p.vel, s.work, s.fluid, -dt / model.density, dt)
+    with per_particle():
+        gradient.evaluate(p.pos, p.pressure, nl.inner_offsets, nl.inner_indices,
+                          model.re_gradient, model.n0_gradient, model.period, s.fluid,
+                          sources, s.pressure_carrier, s.work)
+        stages.pressure_correction(p.pos, p.vel, s.work, s.fluid, -dt / model.density, dt)
 
 
 def step(model: Model, s: State, dt: float) -> StepInfo:
