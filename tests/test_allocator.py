@@ -1,4 +1,4 @@
-"""The allocator setting of large runs (mpsflow.allocator)."""
+"""The two allocator settings (mpsflow.allocator), each measured in a fresh process."""
 
 import os
 import subprocess
@@ -12,54 +12,75 @@ from mpsflow import allocator
 
 glibc = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc only")
 
-
 SCRIPT = """
-import sys
+import resource, sys
 import numpy as np
 from mpsflow import allocator
 from mpsflow.bench import _status_bytes
-if sys.argv[1] == "fixed":
+if sys.argv[1] == "return":
     assert allocator.return_freed_memory()
+elif sys.argv[1] == "keep":
+    assert allocator.keep_freed_memory()
 big = np.ones(16 << 20, np.uint8)
 del big  # freeing a mapped 16 MB block raises glibc's own threshold to 16 MB
 blocks = [np.ones(2 << 20, np.uint8) for _ in range(40)]
-pin = np.ones(300 << 10, np.uint8)  # a heap block after them, still in use (as in a run)
+if sys.argv[2] == "pin":  # a heap block after them, still in use (as in a run)
+    pin = np.ones(300 << 10, np.uint8)
 held = _status_bytes("VmRSS")
 del blocks
-print(held - _status_bytes("VmRSS"))
+freed = held - _status_bytes("VmRSS")
+faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+again = [np.ones(2 << 20, np.uint8) for _ in range(40)]  # a second step's arrays
+print(freed, resource.getrusage(resource.RUSAGE_SELF).ru_minflt - faults)
 """
 
 
-def _freed(mode: str) -> int:
+def _run(mode: str, pin: bool) -> tuple[int, int]:
+    """``(bytes given back by freeing 80 MB, page faults of allocating them again)``."""
     src = str(Path(mpsflow.__file__).resolve().parents[1])
     env = {**os.environ, "PYTHONPATH": src + os.pathsep + os.environ.get("PYTHONPATH", "")}
-    env.pop("MALLOC_MMAP_THRESHOLD_", None)
-    out = subprocess.run([sys.executable, "-c", SCRIPT, mode], env=env, check=True,
+    for key in ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_", "MALLOC_TOP_PAD_"):
+        env.pop(key, None)
+    out = subprocess.run([sys.executable, "-c", SCRIPT, mode, "pin" if pin else "top"], env=env, check=True,
                          capture_output=True, text=True).stdout
-    return int(out.split()[-1])
+    freed, faults = out.split()[-2:]
+    return int(freed), int(faults)
 
 
 @glibc
-def test_freed_blocks_go_back_to_the_system():
-    """40 touched arrays of 2 MB (80 MB) are freed after glibc's threshold has grown to
-    16 MB.  By default the heap keeps them (resident memory drops by less than a tenth
-    of it); with the threshold fixed at 1 MB they were mapped, and at least 90 % of the
-    80 MB goes back (the rest: other allocations of the interpreter meanwhile)."""
-    total = 40 * (2 << 20)
-    assert _freed("default") < 0.1 * total
-    assert _freed("fixed") >= 0.9 * total
+def test_return_gives_freed_blocks_back_and_keep_reuses_them():
+    """40 touched arrays of 2 MB (80 MB, 20,480 pages) are freed after glibc's threshold
+    has grown to 16 MB, then allocated and touched again.
+
+    - With a block still in use after them: by default the heap holds them (resident
+      memory drops by less than a tenth of the 80 MB); with "return" at least 90 % goes
+      back, and touching the new arrays faults at least 90 % of the pages again.
+    - At the top of the heap: by default glibc trims most of them (measured 80 %; more
+      than half back, and more than half of the pages fault again); with "keep" the
+      heap holds them and fewer than 1 % fault.
+    """
+    total, pages = 40 * (2 << 20), 40 * (2 << 20) // 4096
+    freed, _ = _run("default", pin=True)
+    assert freed < 0.1 * total
+    freed, faults = _run("return", pin=True)
+    assert freed >= 0.9 * total and faults >= 0.9 * pages
+    freed, faults = _run("default", pin=False)
+    assert freed > 0.5 * total and faults > 0.5 * pages
+    freed, faults = _run("keep", pin=False)
+    assert freed < 0.1 * total and faults < 0.01 * pages
 
 
-def test_small_runs_leave_the_allocator_alone(monkeypatch):
-    """Below LARGE_RUN particles a Simulation does not touch the allocator."""
+def test_runs_choose_by_their_size(monkeypatch):
+    """A Simulation below LARGE_RUN particles keeps freed memory, one at or above it
+    gives it back."""
     from mpsflow import config, simulation
 
     calls = []
-    monkeypatch.setattr(simulation, "return_freed_memory", lambda: calls.append(1))
+    monkeypatch.setattr(allocator, "keep_freed_memory", lambda: calls.append("keep"))
+    monkeypatch.setattr(allocator, "return_freed_memory", lambda: calls.append("return"))
     definition, params = config.load_case("hydrostatic", {})
     sim = simulation.Simulation(params, config.build_setup(definition, params))
     assert sim.particles.n < allocator.LARGE_RUN
-    assert calls == []
-    monkeypatch.setattr(simulation, "LARGE_RUN", sim.particles.n)
+    monkeypatch.setattr(allocator, "LARGE_RUN", sim.particles.n)
     simulation.Simulation(params, config.build_setup(definition, params))
-    assert calls == [1]
+    assert calls == ["keep", "return"]

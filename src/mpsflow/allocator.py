@@ -1,20 +1,30 @@
-"""Give freed large arrays back to the operating system (glibc only).
+"""How glibc's ``malloc`` treats the large arrays a time step frees (Linux only).
 
-glibc's ``malloc`` serves a block from the heap when it is smaller than its mmap
-threshold and maps fresh pages for it otherwise.  The threshold starts at 128 kB and
-grows to the size of any mapped block that is freed, up to 32 MB.  A time step frees
-and allocates many arrays of a few megabytes (per-particle work arrays, the
-neighbour search's, the multigrid products'); once the threshold has grown past them
-they come from the heap, and the heap keeps what they free.  On a 2D dam break of
-316,640 particles that kept resident memory was about 120 MB (380 bytes per
-particle) above what the arrays in use needed, and it set the run's peak.
+A time step allocates and frees arrays of a few megabytes every step: the neighbour
+lists and their slots, the pressure matrix, the multigrid products, per-particle work
+arrays.  glibc serves a block from its heap when it is smaller than the mmap
+threshold, and maps fresh pages for it otherwise.  The threshold starts at 128 kB and
+grows to the size of any mapped block that is freed (up to 32 MB); the heap gives
+memory at its top back to the system once more than twice that is free there.  Both
+adjustments hurt here, in different ways:
 
-:func:`return_freed_memory` fixes the threshold (which also stops it from growing),
-so blocks of at least that size are mapped and go back to the system when freed.
-:class:`mpsflow.simulation.Simulation` does this for runs of at least
-:data:`LARGE_RUN` particles.  Below that size the memory matters less than the time
-of mapping fresh pages (about 3 % of a step at 20k particles, measured with the
-threshold at 1 MB; within the noise at 320k).
+- fresh pages cost a page fault each on first touch, which in a virtual machine is
+  about a microsecond: at 20k particles (2D dam break) a step took 2,300 faults and
+  4.6 ms of system time, 5 to 10 % of the step;
+- a heap that keeps freed blocks holds memory that no array uses: at 316,640 particles
+  about 120 MB (380 bytes per particle) above what the arrays in use needed, which set
+  the run's peak.
+
+So :class:`mpsflow.simulation.Simulation` picks one of two settings by the size of the
+run (both fix the threshold, which also stops its adjustment):
+
+- below :data:`LARGE_RUN` particles, :func:`keep_freed_memory`: blocks up to 32 MB come
+  from the heap and the heap is never trimmed, so a step reuses the pages of the one
+  before (no page faults after the first steps; 2D dam break, 20k particles: a step
+  5 to 10 % faster, 80k: about 5 %);
+- from :data:`LARGE_RUN` particles, :func:`return_freed_memory`: blocks of 1 MB and
+  more are mapped and go back to the system when freed (316,640 particles: peak
+  memory 2,062 to 1,919 bytes per particle, the step within 2 % of the default).
 """
 
 from __future__ import annotations
@@ -22,36 +32,58 @@ from __future__ import annotations
 import ctypes
 import sys
 
-M_MMAP_THRESHOLD = -3  # glibc's mallopt parameter number
-THRESHOLD_BYTES = 1 << 20
+M_TRIM_THRESHOLD = -1  # glibc's mallopt parameter numbers
+M_MMAP_THRESHOLD = -3
+RETURN_THRESHOLD = 1 << 20  # bytes
+KEEP_THRESHOLD = 32 << 20  # glibc's largest mmap threshold
+NEVER_TRIM = 2**31 - 1
 LARGE_RUN = 100_000  # particles
 
-_applied: int | None = None
+_applied: str | None = None
 
 
-def return_freed_memory(threshold: int = THRESHOLD_BYTES) -> bool:
-    """Map (and on free unmap) every block of at least ``threshold`` bytes.
-
-    Returns True where it took effect (Linux with glibc), False elsewhere.  The
-    setting holds for the whole process."""
-    global _applied
-    if _applied == threshold:
-        return True
+def _mallopt():
     if not sys.platform.startswith("linux"):
-        return False
+        return None
     try:
-        libc = ctypes.CDLL(None)
-        mallopt = libc.mallopt
+        mallopt = ctypes.CDLL(None).mallopt
     except (OSError, AttributeError):
-        return False
+        return None
     mallopt.argtypes = (ctypes.c_int, ctypes.c_int)
     mallopt.restype = ctypes.c_int
-    if mallopt(M_MMAP_THRESHOLD, int(threshold)) != 1:
+    return mallopt
+
+
+def return_freed_memory() -> bool:
+    """Map (and on free unmap) every block of at least 1 MB.  True where it took effect
+    (Linux with glibc).  The setting holds for the whole process."""
+    global _applied
+    mallopt = _mallopt()
+    if mallopt is None or mallopt(M_MMAP_THRESHOLD, RETURN_THRESHOLD) != 1:
         return False
-    _applied = threshold
+    _applied = "return"
     return True
 
 
-def applied_threshold() -> int | None:
-    """The threshold set by :func:`return_freed_memory` in this process, if any."""
+def keep_freed_memory() -> bool:
+    """Serve blocks of up to 32 MB from the heap and never trim it, so freed pages are
+    used again without page faults.  True where it took effect (Linux with glibc)."""
+    global _applied
+    mallopt = _mallopt()
+    if mallopt is None:
+        return False
+    if mallopt(M_MMAP_THRESHOLD, KEEP_THRESHOLD) != 1 or mallopt(M_TRIM_THRESHOLD,
+                                                                 NEVER_TRIM) != 1:
+        return False
+    _applied = "keep"
+    return True
+
+
+def for_run(particles: int) -> bool:
+    """The setting for a run of ``particles`` particles (see the module text)."""
+    return return_freed_memory() if particles >= LARGE_RUN else keep_freed_memory()
+
+
+def applied() -> str | None:
+    """``"keep"`` or ``"return"``: the setting last made in this process, if any."""
     return _applied

@@ -20,8 +20,8 @@ record holds:
   ``baseline_rss_bytes`` (the resident memory after the imports, before the case is
   built),
   ``bytes_per_particle`` and ``steps_peak_rss_bytes`` (the peak over the timed steps
-  alone, Linux only); ``mmap_threshold_bytes``: the allocator threshold the run set
-  (:mod:`mpsflow.allocator`; ``None`` for runs below its size).
+  alone, Linux only); ``allocator``: the allocator setting of the run (``"keep"`` or
+  ``"return"``, see :mod:`mpsflow.allocator`).
 
 The command line (``python -m mpsflow.bench`` or ``mpsflow bench``) prints one JSON
 record per line and then a short table.
@@ -220,7 +220,7 @@ def run_one(spec: dict) -> dict:
     import numba
     import numpy as np
 
-    from .allocator import applied_threshold
+    from . import allocator
     from .io.output import OutputWriter
 
     baseline = _status_bytes("VmRSS") or _peak_rss_bytes()
@@ -283,7 +283,7 @@ def run_one(spec: dict) -> dict:
         "neighbor_builds": int(sim.state.neighbors.builds),
         "solver_setups": int(getattr(sim.state.solver, "setups", 0)),
         "peak_rss_bytes": peak,
-        "mmap_threshold_bytes": applied_threshold(),
+        "allocator": allocator.applied(),
         "baseline_rss_bytes": baseline,
         "bytes_per_particle": peak / n,
         "bytes_per_particle_above_baseline": (peak - baseline) / n,

@@ -27,8 +27,7 @@ from typing import Protocol
 import numba
 import numpy as np
 
-from . import __version__
-from .allocator import LARGE_RUN, return_freed_memory
+from . import __version__, allocator
 from .cases import CaseSetup
 from .kernels.operators import lattice_reference
 from .kernels.stages import outside_box
@@ -165,8 +164,7 @@ class Simulation:
         self.setup = setup
         self.model = build_model(params, setup)
         particles = setup.particles
-        if particles.n >= LARGE_RUN:
-            return_freed_memory()  # see mpsflow.allocator
+        allocator.for_run(particles.n)  # how freed arrays are reused (mpsflow.allocator)
         for wall in self.model.moving_walls:
             wall.bind(particles)
         nl = NeighborList(params.cutoff, params.skin * params.particle_distance,
