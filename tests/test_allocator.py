@@ -41,8 +41,8 @@ def _run(mode: str, pin: bool) -> tuple[int, int]:
     env = {**os.environ, "PYTHONPATH": src + os.pathsep + os.environ.get("PYTHONPATH", "")}
     for key in ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_", "MALLOC_TOP_PAD_"):
         env.pop(key, None)
-    out = subprocess.run([sys.executable, "-c", SCRIPT, mode, "pin" if pin else "top"], env=env, check=True,
-                         capture_output=True, text=True).stdout
+    cmd = [sys.executable, "-c", SCRIPT, mode, "pin" if pin else "top"]
+    out = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True).stdout
     freed, faults = out.split()[-2:]
     return int(freed), int(faults)
 

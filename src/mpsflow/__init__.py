@@ -7,6 +7,11 @@ try:
 except PackageNotFoundError:  # running from a source tree without installation
     __version__ = "0.0.0+unknown"
 
+# compiled kernels cached by numba must match the sources (see mpsflow.kernel_cache)
+from . import kernel_cache  # noqa: E402
+
+kernel_cache.check()
+
 # the Python API (imported after __version__, which the modules below use)
 from .api import OutputFolderError, RunOutput, load_case, read_output  # noqa: E402
 from .params import ParameterError  # noqa: E402

@@ -1,0 +1,41 @@
+"""The guard of numba's kernel cache (mpsflow.kernel_cache)."""
+
+from mpsflow import kernel_cache
+
+
+def test_cached_kernels_go_when_any_source_changes(tmp_path, monkeypatch):
+    """A package folder with cached kernels in two subfolders: the first check stamps
+    it (and clears what it cannot vouch for), an unchanged tree keeps its cache, and an
+    edit of one source, in a module other than the cached kernels', clears them all."""
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    pkg = tmp_path / "pkg"
+    (pkg / "kernels" / "__pycache__").mkdir(parents=True)
+    (pkg / "__pycache__").mkdir()
+    (pkg / "kernels" / "operators.py").write_text("def distance_sq(): return 1\n")
+    (pkg / "assembly.py").write_text("def count(): return 2\n")
+
+    def cache():
+        for path in (pkg / "kernels" / "__pycache__" / "operators.f-1.py311.nbi",
+                     pkg / "__pycache__" / "assembly.count-1.py311.1.nbc"):
+            path.write_text("compiled")
+
+    cache()
+    assert kernel_cache.check(pkg)  # no stamp yet: cleared and stamped
+    assert not list(pkg.rglob("*.nb?"))
+    cache()
+    assert not kernel_cache.check(pkg)  # unchanged sources: the cache stays
+    assert len(list(pkg.rglob("*.nb?"))) == 2
+    (pkg / "kernels" / "operators.py").write_text("def distance_sq(): return 3\n")
+    assert kernel_cache.check(pkg)
+    assert not list(pkg.rglob("*.nb?"))
+    stamp = (pkg / "__pycache__" / kernel_cache.STAMP).read_text()
+    assert stamp == kernel_cache.source_hash(pkg)
+
+
+def test_a_cache_elsewhere_is_left_alone(tmp_path, monkeypatch):
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "elsewhere"))
+    (tmp_path / "__pycache__").mkdir()
+    (tmp_path / "a.py").write_text("x = 1\n")
+    (tmp_path / "__pycache__" / "a.f-1.py311.nbi").write_text("compiled")
+    assert not kernel_cache.check(tmp_path)
+    assert (tmp_path / "__pycache__" / "a.f-1.py311.nbi").exists()
