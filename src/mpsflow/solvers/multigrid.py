@@ -165,10 +165,10 @@ def spgemm(X, Y, hint: np.ndarray | None = None, sort: bool = True,
         cv = np.empty(indptr[-1])
         _spgemm_fill(xs, xe, xi, xv, ys, ye, yi, yv, ncols, every, indptr[:-1], indptr[1:],
                      ci.view(np.uint32), cv, lengths, sort, _chunk(m))
-        C = sp.csr_matrix((cv, ci, indptr), shape=(m, ncols))
         if slots:
-            C = RowSlots(indptr[:-1], indptr[1:], ci.view(np.uint32), cv, (m, ncols))
-        return C, lengths
+            return RowSlots(indptr[:-1], indptr[1:], ci.view(np.uint32), cv, (m, ncols)), \
+                lengths
+        return sp.csr_matrix((cv, ci, indptr), shape=(m, ncols)), lengths
     room = np.zeros(m + 1, np.int64)
     np.cumsum(hint + 2 + hint // 16, out=room[1:])
     spare = int(room[-1]) // 16 + 64 if slots else 0
@@ -185,6 +185,7 @@ def spgemm(X, Y, hint: np.ndarray | None = None, sort: bool = True,
         if misfits.size:
             need = np.cumsum(counts)
             if need[-1] > spare:  # not enough spare room: exact arrays after all
+                del ti, tv
                 return spgemm(X, Y, None, sort, slots)
             starts, ends = starts.copy(), ends.copy()
             ends[misfits] = room[-1] + need
