@@ -248,27 +248,38 @@ def _transposed_counts(slot_lo, slot_hi, buf, inner_len, outer_len, counts, inne
             counts[buf[k]] += 1
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, parallel=True)
 def _transpose(slot_lo, slot_hi, buf, inner_len, outer_len, offsets, inner_offsets, indices,
-               inner_indices, with_inner):
+               inner_indices, with_inner, tasks):
     """Row ``i`` of the result lists every ``j`` whose slot holds ``i``, in increasing
     order (``j`` is visited in order); the pairs are symmetric, so these are ``i``'s own
-    pairs, now sorted.  The inner pairs also go to ``inner_indices``."""
+    pairs, now sorted.  The inner pairs also go to ``inner_indices``.
+
+    ``tasks`` tasks share the rows (a contiguous range each); every task reads all the
+    slots and writes the entries of its own rows, so the result is the same for any
+    number of tasks (with one it is the serial transposition)."""
     n = inner_len.shape[0]
-    fill = offsets[:-1].copy()
-    inner_fill = inner_offsets[:-1].copy()
-    for j in range(n):
-        for k in range(slot_lo[j], slot_lo[j] + inner_len[j]):
-            i = buf[k]
-            indices[fill[i]] = j
-            fill[i] += 1
-            if with_inner:
-                inner_indices[inner_fill[i]] = j
-                inner_fill[i] += 1
-        for k in range(slot_hi[j] - outer_len[j], slot_hi[j]):
-            i = buf[k]
-            indices[fill[i]] = j
-            fill[i] += 1
+    for t in nb.prange(tasks):
+        lo = t * n // tasks
+        hi = (t + 1) * n // tasks
+        fill = offsets[lo:hi].copy()
+        inner_fill = inner_offsets[lo:hi].copy()
+        for j in range(n):
+            for k in range(slot_lo[j], slot_lo[j] + inner_len[j]):
+                i = buf[k]
+                if i < lo or i >= hi:
+                    continue
+                indices[fill[i - lo]] = j
+                fill[i - lo] += 1
+                if with_inner:
+                    inner_indices[inner_fill[i - lo]] = j
+                    inner_fill[i - lo] += 1
+            for k in range(slot_hi[j] - outer_len[j], slot_hi[j]):
+                i = buf[k]
+                if i < lo or i >= hi:
+                    continue
+                indices[fill[i - lo]] = j
+                fill[i - lo] += 1
 
 
 @nb.njit(cache=True, parallel=True)
@@ -438,7 +449,7 @@ def build_lists(
     indices = np.empty(offsets[n], dtype=np.int32)
     inner_indices = np.empty(inner_offsets[n], dtype=np.int32)
     _transpose(slot_lo, slot_hi, buf, inner_len, outer_len, offsets, inner_offsets, indices,
-               inner_indices, with_inner)
+               inner_indices, with_inner, nb.get_num_threads())
     return PairLists(offsets, indices, inner_offsets, inner_indices)
 
 
