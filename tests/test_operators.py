@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from conftest import lattice
+from conftest import lattice, random_cloud
 
 from mpsflow.kernels import operators as ops
 from mpsflow.kernels import reference as ref
@@ -96,11 +96,7 @@ def test_lattice_exactness(dim, n_side, re):
 @pytest.mark.parametrize("periodic", [False, True])
 def test_kernels_match_numpy_reference(dim, periodic, rng):
     n = 300
-    box = np.array([6.0, 5.0, 4.0][:dim])
-    pos = rng.random((n, dim)) * box
-    period = np.zeros(dim)
-    if periodic:
-        period[0] = box[0]
+    pos, box, period = random_cloud(rng, n, dim, periodic)
     re = 1.1
     offsets, indices = build_pairs(pos, re, period, np.zeros(dim))
     phi = rng.standard_normal(n)
@@ -129,11 +125,7 @@ def test_kernels_match_numpy_reference(dim, periodic, rng):
 @pytest.mark.parametrize("periodic", [False, True])
 def test_stabilized_gradient_matches_numpy_reference(dim, periodic, rng):
     n = 250
-    box = np.array([6.0, 5.0, 4.0][:dim])
-    pos = rng.random((n, dim)) * box
-    period = np.zeros(dim)
-    if periodic:
-        period[0] = box[0]
+    pos, box, period = random_cloud(rng, n, dim, periodic)
     re, rs = 1.3, 0.6
     offsets, indices = build_pairs(pos, re, period, np.zeros(dim))
     phi = rng.standard_normal(n)
@@ -177,11 +169,7 @@ def test_stabilized_gradient_exact_for_linear_fields(dim, rng):
 @pytest.mark.parametrize("periodic", [False, True])
 def test_stage_kernels_match_numpy_reference(dim, periodic, rng):
     n = 300
-    box = np.array([6.0, 5.0, 4.0][:dim])
-    pos = rng.random((n, dim)) * box
-    period = np.zeros(dim)
-    if periodic:
-        period[0] = box[0]
+    pos, box, period = random_cloud(rng, n, dim, periodic)
     re, dt = 1.1, 0.01
     # a list longer than the kernel radius, as the neighbour list with its skin is
     offsets, indices = build_pairs(pos, re + 0.3, period, np.zeros(dim))

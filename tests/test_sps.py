@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from conftest import lattice
+from conftest import lattice, random_cloud
 
 from mpsflow.kernels import reference as ref
 from mpsflow.kernels import sps as kern
@@ -65,13 +65,9 @@ def sps_reference_fill(pos, values, re, active, source, period):
 def test_kernels_match_numpy_reference(dim, periodic, rng):
     # the kernels do the same sums in another order: agreement to round-off (1e-11)
     n = 300
-    box = np.array([6.0, 5.0, 4.0][:dim])
-    pos = rng.random((n, dim)) * box
+    pos, box, period = random_cloud(rng, n, dim, periodic)
     pos[-1] = box * 0.5
     pos[-1, -1] = box[-1] + 5.0  # an isolated particle: zeros, not NaN
-    period = np.zeros(dim)
-    if periodic:
-        period[0] = box[0]
     re, n0 = 1.3, 3.7
     offsets, indices = build_pairs(pos, re, period, np.zeros(dim))
     vel = rng.standard_normal((n, dim))
