@@ -487,8 +487,8 @@ def spatial_order(pos: np.ndarray, cell: float) -> np.ndarray:
         return np.zeros(0, dtype=np.int64)
     if not cell > 0.0:
         raise ValueError(f"cell must be positive, got {cell}")
-    lo = pos.min(axis=0)
-    extent = float(np.max(pos.max(axis=0) - lo)) / cell
+    lo, hi = bounding_box(pos)
+    extent = float(np.max(hi - lo)) / cell
     bits = max(1, int(np.ceil(np.log2(extent + 2.0))))
     if bits * dim > 62:
         raise ValueError(f"cell {cell} is too small for the extent of the particles")
