@@ -222,25 +222,39 @@ def _spmv_add(indptr, indices, data, x, y, beta):
 
 
 @nb.njit(cache=True, parallel=True)
+def row_marks(indptr, indices, data, block, marks, dinv):
+    """Where the sweeps start in each row, and the inverse diagonal, once per matrix:
+    ``marks[0, i]`` is the first entry of row ``i`` in its own block of ``block`` rows,
+    ``marks[1, i]`` the first entry at or after its diagonal; ``dinv[i] = 1 / a_ii``
+    (zero where the diagonal is missing or zero).  Rows must have sorted columns."""
+    n = indptr.shape[0] - 1
+    for i in nb.prange(n):
+        lo = (i // block) * block
+        k = indptr[i]
+        end = indptr[i + 1]
+        while k < end and indices[k] < lo:
+            k += 1
+        marks[0, i] = k
+        while k < end and indices[k] < i:
+            k += 1
+        marks[1, i] = k
+        dinv[i] = 0.0
+        if k < end and indices[k] == i and data[k] != 0.0:
+            dinv[i] = 1.0 / data[k]
+
+
+@nb.njit(cache=True, parallel=True)
 def gs_forward_from_zero(indptr, indices, data, dinv, b, x, block, marks):
     """One forward hybrid Gauss-Seidel sweep on ``A x = b`` from ``x = 0``: only the
-    strictly lower part of each block meets non-zero values.  Rows must have sorted
-    columns; ``marks[0, i]`` receives where row ``i``'s own block starts, ``marks[1, i]``
-    where its diagonal is (for :func:`residual_after_forward`)."""
+    strictly lower part of each block meets non-zero values, the entries
+    ``marks[0, i]:marks[1, i]`` of row ``i`` (see :func:`row_marks`)."""
     n = indptr.shape[0] - 1
     for c in nb.prange((n + block - 1) // block):
         lo = c * block
         for i in range(lo, min(n, lo + block)):
             s = b[i]
-            k = indptr[i]
-            end = indptr[i + 1]
-            while k < end and indices[k] < lo:
-                k += 1
-            marks[0, i] = k
-            while k < end and indices[k] < i:
+            for k in range(marks[0, i], marks[1, i]):
                 s -= data[k] * x[indices[k]]
-                k += 1
-            marks[1, i] = k
             x[i] = s * dinv[i]
 
 
@@ -269,8 +283,8 @@ def gs_backward(indptr, indices, data, dinv, b, x, delta, block, marks):
     """One backward hybrid Gauss-Seidel sweep, as a correction: within each block, from
     its last row to its first, ``delta_i = (b_i - sum_j a_ij x_j - sum_{i < j in the
     block} a_ij delta_j) / a_ii`` with the ``x`` of before the sweep, then ``x += delta``
-    (the same as sweeping ``x`` in place, and every row is read once).  ``marks`` from
-    the forward sweep on the same matrix say where each row's diagonal is."""
+    (the same as sweeping ``x`` in place, and every row is read once).  ``marks`` (see
+    :func:`row_marks`) say where each row's diagonal is."""
     n = indptr.shape[0] - 1
     for c in nb.prange((n + block - 1) // block):
         lo = c * block
@@ -303,6 +317,7 @@ def gs_backward(indptr, indices, data, dinv, b, x, delta, block, marks):
 PARALLEL_ROWS = 8192
 _spmv_add_serial = nb.njit(cache=True)(_spmv_add.py_func)
 _gs_forward_serial = nb.njit(cache=True)(gs_forward_from_zero.py_func)
+_row_marks_serial = nb.njit(cache=True)(row_marks.py_func)
 _residual_serial = nb.njit(cache=True)(residual_after_forward.py_func)
 _gs_backward_serial = nb.njit(cache=True)(gs_backward.py_func)
 
@@ -357,8 +372,8 @@ def vcycle(mats, dinvs, cinv, b, x, scratch, marks, block):
 
     ``mats[l]`` is ``(indptr, indices, data)`` of level ``l``'s matrix and, on every level
     but the coarsest, of ``P_l`` and ``R_l`` (9 arrays); ``scratch[l]`` holds four vectors
-    of that level (``x, b, r, delta``), ``marks[l]`` two integer ones; level 0 uses ``b``
-    and ``x`` as given.
+    of that level (``x, b, r, delta``), ``marks[l]`` the level's :func:`row_marks` (for
+    ``block``); level 0 uses ``b`` and ``x`` as given.
     """
     nlev = len(mats)
     for lv in range(nlev - 1):
@@ -430,9 +445,14 @@ def inverse_diagonal(indptr, indices, data, out):
                 break
 
 
-def _inverse_diagonal(A: sp.csr_matrix) -> np.ndarray:
-    out = np.empty(A.shape[0])
-    inverse_diagonal(*triple(A), out)
+def _marks_and_inverse_diagonal(M: tuple[np.ndarray, np.ndarray, np.ndarray],
+                                marks: np.ndarray) -> np.ndarray:
+    """Fill ``marks`` for the sweeps of the matrix triple ``M`` and return its inverse
+    diagonal (:func:`row_marks`, parallel on the large levels)."""
+    n = M[0].shape[0] - 1
+    out = np.empty(n)
+    kernel = row_marks if n > PARALLEL_ROWS else _row_marks_serial
+    kernel(*M, BLOCK, marks, out)
     return out
 
 
@@ -634,16 +654,18 @@ class Hierarchy:
         mats, dinvs = List(), List()
         current = A
         for lv, (P, R) in enumerate(self.transfer):
-            mats.append(triple(current) + triple(P) + triple(R))
-            dinvs.append(_inverse_diagonal(current))
+            level = triple(current)
+            mats.append(level + triple(P) + triple(R))
+            dinvs.append(_marks_and_inverse_diagonal(level, self.marks[lv]))
             ap_hint, rap_hint = self._hints[lv]
             AP, ap_hint = spgemm(current, P, ap_hint, sort=False, slots=True)
             current, rap_hint = spgemm(R, AP, rap_hint)
             del AP
             self._hints[lv] = (ap_hint, rap_hint)
         none = triple(sp.csr_matrix((0, 0)))
-        mats.append(triple(current) + none + none)
-        dinvs.append(_inverse_diagonal(current))
+        level = triple(current)
+        mats.append(level + none + none)
+        dinvs.append(_marks_and_inverse_diagonal(level, self.marks[-1]))
         self.cinv = coarse_factor(current)
         self.mats = mats
         self.dinvs = dinvs
