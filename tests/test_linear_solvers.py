@@ -9,6 +9,7 @@ from conftest import lattice
 
 from mpsflow.kernels.operators import lattice_reference, number_density
 from mpsflow.neighbors import build_pairs
+from mpsflow.solvers import assembly
 from mpsflow.solvers.assembly import assemble_ppe, ppe_matrix
 from mpsflow.solvers.linear import METHODS, CompiledAMG, make_linear_solver
 from mpsflow.solvers.multigrid import (
@@ -268,6 +269,63 @@ def test_assembly_rows_are_sorted_whatever_the_order_of_the_lists():
     M, b = ppe_matrix(pos, offsets, indices, np.zeros(2), row_of, surface, nd, **kw)
     assert M.has_sorted_indices and np.array_equal(M.indices, got[0][1])
     assert np.allclose((M - M.T).data, 0.0, atol=1e-9 * abs(M.data).max())
+
+
+def test_assembly_from_the_last_row_lengths_gives_the_same_matrix_bit_for_bit(monkeypatch):
+    """With a hint (the last step's row lengths) the rows are filled into room and moved
+    together; rows that outgrow their room are filled again into spare room, and where a
+    move would overwrite a row not yet moved the assembly counts after all.  Every path
+    gives the counted matrix exactly (values compared bit for bit, not within a
+    tolerance: the same arithmetic in the same order)."""
+    rng = np.random.default_rng(5)
+    _, _, pos = ppe(2, 20, rng)
+    n = len(pos)
+    d0 = 0.002
+    offsets, indices = build_pairs(pos, 3.1 * d0 * 1.13, np.zeros(2))
+    nd = np.empty(n)
+    number_density(pos, offsets, indices, 2.1 * d0, np.zeros(2), nd)
+    n0, _ = lattice_reference(2, 2.1 * d0, d0)
+    n0_l, lam = lattice_reference(2, 3.1 * d0, d0)
+    surface = pos[:, -1] > 17.5 * d0
+    row_of = np.arange(n, dtype=np.int64)
+    row_of[::7] = -1  # dummies: no row
+    n_rows = int(np.count_nonzero(row_of >= 0))
+    row_of[row_of >= 0] = np.arange(n_rows)
+    kw = dict(re=3.1 * d0, n0_number_density=n0, n0_laplacian=n0_l, lambda0=lam,
+              density=1000.0, dt=3e-4, relaxation=0.2, compressibility=0.45e-9,
+              n_rows=n_rows)
+    args = (pos, offsets, indices, np.zeros(2), row_of, surface, nd)
+    counted = assemble_ppe(*args, **kw)
+    exact = np.diff(counted[0])
+    assert (exact > 1).sum() > 100 and (exact == 1).sum() > 20  # interior and surface rows
+    mid = n_rows // 2 + int(np.argmax(exact[n_rows // 2:] > 10))
+    spill = exact.copy()
+    spill[mid] = 2  # room 4: filled again into spare room, then moved down
+    overwrite = exact.copy()
+    overwrite[0] = 2  # row 0 spills and would overwrite row 1 when moved down
+    assert exact[0] > 4 and exact[mid] > 10
+    calls = {"count": 0, "spill": 0}
+    count, fill = assembly._count, assembly._fill
+
+    def counting(*a):
+        calls["count"] += 1
+        return count(*a)
+
+    def filling(*a):
+        calls["spill"] += a[14].shape[0] < n_rows  # a fill of some rows only
+        return fill(*a)
+
+    monkeypatch.setattr(assembly, "_count", counting)
+    monkeypatch.setattr(assembly, "_fill", filling)
+    cases = {"exact": (exact, 0, 0), "more room": (exact + 5, 0, 0),
+             "spills": (spill, 0, 1), "overwrites": (overwrite, 1, 1),
+             "surface rows only": (np.ones(n_rows, np.int64), 0, 0)}
+    for name, (hint, counts, spills) in cases.items():
+        calls.update(count=0, spill=0)
+        got = assemble_ppe(*args, **kw, hint=hint.astype(np.int32))  # as the step keeps it
+        assert (calls["count"], calls["spill"]) == (counts, spills), name
+        for a, b in zip(counted, got, strict=True):
+            assert a.dtype == b.dtype and np.array_equal(a, b), name
 
 
 @pytest.mark.parametrize("dim", [2, 3])

@@ -113,6 +113,8 @@ class State:
     mass: np.ndarray = field(init=False)
     divergence: np.ndarray = field(init=False)
     dry: np.ndarray = field(init=False)  # walls with no fluid within re_laplacian
+    # row lengths of the last pressure matrix (sizes the next assembly's rows)
+    matrix_row_lengths: np.ndarray | None = field(init=False, default=None)
 
     def __post_init__(self):
         p = self.particles
@@ -219,11 +221,13 @@ def solve_pressure(model: Model, s: State, dt: float) -> SolveInfo:
             p.number_density, re=model.re_laplacian, n0_number_density=model.n0,
             n0_laplacian=model.n0_laplacian, lambda0=model.lambda0, density=model.density,
             dt=dt, relaxation=model.relaxation, compressibility=model.compressibility,
-            n_rows=s.n_rows, divergence=divergence)
+            n_rows=s.n_rows, divergence=divergence, hint=s.matrix_row_lengths,
+            rows=s.rows)
         # dry walls carry no source (physics/dry_walls.py)
         s.dry[:] = False
         mark_dry_walls(p.pos, nl.offsets, nl.indices, model.re_laplacian, model.period,
                        s.solid, s.fluid, s.dry)
+    s.matrix_row_lengths = np.diff(A.indptr).astype(np.int32)
     rhs[s.row_of[s.dry]] = 0.0
     x0 = p.pressure[s.rows] if s.n_rows < p.n else p.pressure
     x, info = s.solver.solve(A, rhs, x0)

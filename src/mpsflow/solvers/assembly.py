@@ -44,22 +44,27 @@ def _count(pos, offsets, indices, re, period, row_of, dirichlet, counts):
 
 @nb.njit(cache=True, parallel=True)
 def _fill(pos, offsets, indices, re, period, row_of, dirichlet, number_density, n0,
-          coef_lap, diag_shift, source_coef, divergence, divergence_coef, indptr, cols, vals,
-          rhs, unsorted):
+          coef_lap, diag_shift, source_coef, divergence, divergence_coef, visit, starts,
+          stops, cols, vals, rhs, unsorted, lengths):
     """Rows in the order of the neighbour lists, the diagonal placed before the first
     neighbour of higher index: sorted columns when the lists are sorted (``unsorted[r]``
-    is set for a row that is not)."""
-    n = pos.shape[0]
+    is set for a row that is not).  Only the particles ``visit`` (all with a row, or
+    some) are done.  Row ``r`` goes to ``starts[r]:stops[r]`` and its length to
+    ``lengths[r]``, -1 if it did not fit (the rest of that row is not written)."""
     re2 = re * re
-    for i in nb.prange(n):
+    for v in nb.prange(visit.shape[0]):
+        i = visit[v]
         r = row_of[i]
         if r < 0:
             continue
-        start = indptr[r]
+        start = starts[r]
+        stop = stops[r]
         unsorted[r] = False
         if dirichlet[i]:
-            cols[start] = r
-            vals[start] = 1.0
+            if stop > start:
+                cols[start] = r
+                vals[start] = 1.0
+            lengths[r] = 1 if stop > start else -1
             rhs[r] = 0.0
             continue
         diag = diag_shift
@@ -83,54 +88,150 @@ def _fill(pos, offsets, indices, re, period, row_of, dirichlet, number_density, 
             if j < last:
                 unsorted[r] = True
             last = j
-            cols[p] = row_of[j]
-            vals[p] = -a
+            if p < stop:
+                cols[p] = row_of[j]
+                vals[p] = -a
             p += 1
         if at < 0:
             at = p
-        cols[at] = r
-        vals[at] = diag
+            p += 1
+        if p > stop:
+            lengths[r] = -1
+        else:
+            cols[at] = r
+            vals[at] = diag
+            lengths[r] = p - start
         rhs[r] = source_coef * (number_density[i] - n0) / n0 + divergence_coef * divergence[i]
+
+
+@nb.njit(cache=True)
+def _room(hint, offsets, row_particle, room):
+    """Room for the rows of this step's matrix from ``hint``, the row lengths of the
+    last one: a margin of 2 plus 1/16 for rows that had neighbours; a row of length one
+    (a free-surface identity row, or a row with no unknown neighbour) may fill up from
+    one step to the next, so it gets its particle's whole neighbour list.  Returns the
+    total."""
+    total = 0
+    for r in range(hint.shape[0]):
+        h = hint[r]
+        if h > 1:
+            room[r] = h + 2 + h // 16
+        else:
+            i = row_particle[r]
+            room[r] = offsets[i + 1] - offsets[i] + 1
+        total += room[r]
+    return total
+
+
+@nb.njit(cache=True)
+def _compact(sources, lengths, spilled, spill_cols, spill_vals, indptr, cols, vals):
+    """Move every row ``r`` from ``sources[r]`` (in ``cols, vals``, or in the spill
+    arrays where ``spilled[r]``) down to ``indptr[r]``.  Safe in one pass in row order
+    when ``indptr[r + 1]`` is never above where row ``r + 1`` was written."""
+    for r in range(lengths.shape[0]):
+        d = indptr[r]
+        s = sources[r]
+        if spilled[r]:
+            for t in range(lengths[r]):
+                cols[d + t] = spill_cols[s + t]
+                vals[d + t] = spill_vals[s + t]
+        elif d != s:
+            for t in range(lengths[r]):
+                cols[d + t] = cols[s + t]
+                vals[d + t] = vals[s + t]
 
 
 def assemble_ppe(pos, offsets, indices, period, row_of, dirichlet, number_density, *,
                  re, n0_number_density, n0_laplacian, lambda0, density, dt, relaxation,
-                 compressibility, n_rows, divergence=None):
+                 compressibility, n_rows, divergence=None, hint=None, rows=None):
     """Return ``(indptr, indices, data, rhs)`` of the CSR pressure matrix, columns sorted.
 
     ``row_of[i]`` is the matrix row of particle ``i`` (``-1`` for dummies, rows in
     particle order); ``dirichlet[i]`` marks free-surface particles (``p = 0``).  With
     ``divergence`` (``<div u*>_i`` per particle) the right-hand side is the mixed source
     ``-(1/dt) div u* + (relaxation/dt^2) (n* - n0)/n0`` (Tanaka & Masunaga 2010),
-    otherwise the number-density source alone.  Rows come out sorted when the
+    otherwise the number-density source alone.  ``rows`` (optional) lists the particles
+    with a row, in order.  Rows come out sorted when the
     neighbour lists are (as :class:`mpsflow.neighbors.NeighborList` keeps them); other
-    lists are sorted here.  Two passes over the neighbours (count, then fill) keep the
-    memory at the matrix itself: rows written into slots as long as the neighbour
-    lists, and moved together after one pass, take 1.4 times the matrix in 2D and
-    about twice in 3D, and measured slower from 200k particles in 3D.
+    lists are sorted here.
+
+    Without ``hint`` a counting pass over the neighbours sizes the rows, and the fill
+    writes them in place.  With ``hint`` (the row lengths of the last step's matrix,
+    see :func:`_room`; any integer type) the rows are filled straight into that much room and moved
+    together in one pass, then the arrays are shrunk in place: the count costs more than
+    the move, and the room is a few per cent above the matrix (rows written into slots
+    as long as the neighbour lists would take 1.4 times the matrix in 2D and about twice
+    in 3D).  The few rows that outgrow their room are filled again into spare room as
+    long as their neighbour lists; only where moving a row down would overwrite one not
+    yet moved does the step count after all.  Either way the matrix is the same, bit
+    for bit.
     """
     dim = pos.shape[1]
-    counts = np.zeros(n_rows + 1, dtype=np.int64)
-    _count(pos, offsets, indices, re, period, row_of, dirichlet, counts)
-    indptr = np.cumsum(counts)
-    nnz = int(indptr[-1])
-    cols = np.empty(nnz, dtype=np.int32)
-    vals = np.empty(nnz)
     rhs = np.empty(n_rows)
     unsorted = np.empty(n_rows, dtype=np.bool_)
+    lengths = np.empty(n_rows, dtype=np.int32)
     coef_lap = 2.0 * dim / (lambda0 * n0_laplacian) / density
     div_coef = 0.0 if divergence is None else -1.0 / dt
     if divergence is None:
         divergence = np.zeros(1) if pos.shape[0] == 0 else np.zeros(pos.shape[0])
-    _fill(pos, offsets, indices, re, period, row_of, dirichlet, number_density,
-          n0_number_density, coef_lap, compressibility / dt**2, relaxation / dt**2,
-          divergence, div_coef, indptr, cols, vals, rhs, unsorted)
+    args = (pos, offsets, indices, re, period, row_of, dirichlet, number_density,
+            n0_number_density, coef_lap, compressibility / dt**2, relaxation / dt**2,
+            divergence, div_coef)
+    if rows is None:
+        rows = np.flatnonzero(row_of >= 0)
+    indptr = None
+    if hint is not None and hint.shape[0] == n_rows and n_rows > 0:
+        indptr, cols, vals = _fill_into_room(args, rows, hint, offsets, n_rows, rhs, unsorted,
+                                             lengths)
+    if indptr is None:
+        counts = np.zeros(n_rows + 1, dtype=np.int64)
+        _count(pos, offsets, indices, re, period, row_of, dirichlet, counts)
+        indptr = np.cumsum(counts)
+        nnz = int(indptr[-1])
+        cols = np.empty(nnz, dtype=np.int32)
+        vals = np.empty(nnz)
+        _fill(*args, rows, indptr[:-1], indptr[1:], cols, vals, rhs, unsorted, lengths)
     if unsorted.any():
         A = sp.csr_matrix((vals, cols, indptr), shape=(n_rows, n_rows))
         A.has_sorted_indices = False
         A.sort_indices()
         indptr, cols, vals = A.indptr, A.indices, A.data
     return indptr, cols, vals, rhs
+
+
+def _fill_into_room(args, rows, hint, offsets, n_rows, rhs, unsorted, lengths):
+    """The hinted fill of :func:`assemble_ppe`: ``(indptr, cols, vals)``, or three
+    ``None`` where the rows cannot be moved together in place (then count)."""
+    room = np.empty(n_rows + 1, dtype=np.int64)
+    room[0] = 0
+    total = _room(hint, offsets, rows, room[1:])
+    np.cumsum(room, out=room)
+    cols = np.empty(total, dtype=np.int32)
+    vals = np.empty(total)
+    _fill(*args, rows, room[:-1], room[1:], cols, vals, rhs, unsorted, lengths)
+    sources = room[:-1]
+    spilled = lengths < 0
+    spill_cols, spill_vals = np.empty(0, dtype=np.int32), np.empty(0)
+    if spilled.any():  # rows that grew past their room: their whole neighbour list
+        again = np.flatnonzero(spilled)
+        sources = sources.copy()
+        ends = np.empty(n_rows, dtype=np.int64)
+        need = offsets[rows[again] + 1] - offsets[rows[again]] + 1
+        ends[again] = np.cumsum(need)
+        sources[again] = ends[again] - need
+        spill_cols = np.empty(int(ends[again[-1]]), dtype=np.int32)
+        spill_vals = np.empty(spill_cols.shape[0])
+        _fill(*args, rows[again], sources, ends, spill_cols, spill_vals, rhs, unsorted,
+              lengths)
+    indptr = np.zeros(n_rows + 1, dtype=np.int64)
+    np.cumsum(lengths, out=indptr[1:])
+    if np.any(indptr[1:] > room[1:]):  # a row would overwrite one not yet moved
+        return None, None, None
+    _compact(sources, lengths, spilled, spill_cols, spill_vals, indptr, cols, vals)
+    nnz = int(indptr[-1])
+    cols.resize(nnz, refcheck=False)  # shrinks in place (realloc), no copy
+    vals.resize(nnz, refcheck=False)
+    return indptr, cols, vals
 
 
 def ppe_matrix(*args, **kwargs) -> tuple[sp.csr_matrix, np.ndarray]:
