@@ -366,6 +366,21 @@ class PairLists(NamedTuple):
     inner_indices: np.ndarray
 
 
+def _slots_in_visit_order(room: np.ndarray, order: np.ndarray,
+                          ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(slot_lo, slot_hi)`` per particle: ``room[i]`` entries each, laid out in the
+    order the scan visits the particles (``order``, cell by cell), so that the scan
+    writes the slots one after another; ``ends[1:]`` receives the running total.  (In
+    particle order the slots are written all over the buffer: 8 % slower at 320k
+    particles in 2D, where the buffer is far larger than the caches.)"""
+    np.cumsum(room[order], out=ends[1:])
+    slot_lo = np.empty(order.shape[0], dtype=np.int64)
+    slot_hi = np.empty(order.shape[0], dtype=np.int64)
+    slot_lo[order] = ends[:-1]
+    slot_hi[order] = ends[1:]
+    return slot_lo, slot_hi
+
+
 def build_lists(
     pos: np.ndarray,
     radius: float,
@@ -408,10 +423,9 @@ def build_lists(
     every = np.arange(n, dtype=np.int64)
     ends = np.zeros(n + 1, dtype=np.int64)
     if hint is not None and hint.shape[0] == n:
-        np.cumsum(hint + 3 + hint // 8, out=ends[1:])
+        slot_lo, slot_hi = _slots_in_visit_order(hint + 3 + hint // 8, order, ends)
         spare = ends[n] // 16 + 1024  # room for the particles whose slot is too small
         buf = np.empty(ends[n] + spare, dtype=np.int32)
-        slot_lo, slot_hi = ends[:-1], ends[1:]
         _scan(*args, every, slot_lo, slot_hi, buf, counts, inner_len, outer_len, True)
         misfits = np.flatnonzero(inner_len[order] < 0)  # positions in cell order
         if misfits.size:
@@ -431,9 +445,8 @@ def build_lists(
     if buf is None:
         _scan(*args, every, ends[:-1], ends[1:], np.empty(0, np.int32), counts, inner_len,
               outer_len, False)
-        np.cumsum(counts + 1, out=ends[1:])
+        slot_lo, slot_hi = _slots_in_visit_order(counts + 1, order, ends)
         buf = np.empty(ends[n], dtype=np.int32)
-        slot_lo, slot_hi = ends[:-1], ends[1:]
         _scan(*args, every, slot_lo, slot_hi, buf, counts, inner_len, outer_len, True)
     if periodic.any():
         inner_counts = np.empty(n, dtype=np.int64)
