@@ -366,19 +366,20 @@ class PairLists(NamedTuple):
     inner_indices: np.ndarray
 
 
-def _slots_in_visit_order(room: np.ndarray, order: np.ndarray,
-                          ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(slot_lo, slot_hi)`` per particle: ``room[i]`` entries each, laid out in the
-    order the scan visits the particles (``order``, cell by cell), so that the scan
-    writes the slots one after another; ``ends[1:]`` receives the running total.  (In
-    particle order the slots are written all over the buffer: 8 % slower at 320k
-    particles in 2D, where the buffer is far larger than the caches.)"""
-    np.cumsum(room[order], out=ends[1:])
-    slot_lo = np.empty(order.shape[0], dtype=np.int64)
-    slot_hi = np.empty(order.shape[0], dtype=np.int64)
-    slot_lo[order] = ends[:-1]
-    slot_hi[order] = ends[1:]
-    return slot_lo, slot_hi
+@nb.njit(cache=True)
+def _slots_in_visit_order(room, extra, order, slot_lo, slot_hi):
+    """Slots of ``room[i] + extra`` entries per particle, laid out in the order the
+    scan visits the particles (``order``, cell by cell), so that the scan writes them
+    one after another; returns the total.  (In particle order the slots are written
+    all over the buffer: 8 % slower at 320k particles in 2D, where the buffer is far
+    larger than the caches.)"""
+    total = 0
+    for q in range(order.shape[0]):
+        i = order[q]
+        slot_lo[i] = total
+        total += room[i] + extra
+        slot_hi[i] = total
+    return total
 
 
 def build_lists(
@@ -421,11 +422,12 @@ def build_lists(
     outer_len = np.zeros(n, dtype=np.int64)
     args = (spos_t, order, cell_of, cell_start, ncell, periodic, period, reach, r2max, inner2)
     every = np.arange(n, dtype=np.int64)
-    ends = np.zeros(n + 1, dtype=np.int64)
+    slot_lo = np.empty(n, dtype=np.int64)
+    slot_hi = np.empty(n, dtype=np.int64)
     if hint is not None and hint.shape[0] == n:
-        slot_lo, slot_hi = _slots_in_visit_order(hint + 3 + hint // 8, order, ends)
-        spare = ends[n] // 16 + 1024  # room for the particles whose slot is too small
-        buf = np.empty(ends[n] + spare, dtype=np.int32)
+        total = _slots_in_visit_order(hint + hint // 8, 3, order, slot_lo, slot_hi)
+        spare = total // 16 + 1024  # room for the particles whose slot is too small
+        buf = np.empty(total + spare, dtype=np.int32)
         _scan(*args, every, slot_lo, slot_hi, buf, counts, inner_len, outer_len, True)
         misfits = np.flatnonzero(inner_len[order] < 0)  # positions in cell order
         if misfits.size:
@@ -433,8 +435,7 @@ def build_lists(
             who = order[misfits]
             need = np.cumsum(counts[who] + 1)
             if need[-1] <= spare:
-                slot_lo, slot_hi = slot_lo.copy(), slot_hi.copy()
-                slot_hi[who] = ends[n] + need
+                slot_hi[who] = total + need
                 slot_lo[who] = slot_hi[who] - (counts[who] + 1)
                 _scan(*args, misfits, slot_lo, slot_hi, buf, counts, inner_len, outer_len,
                       True)
@@ -443,10 +444,10 @@ def build_lists(
     else:
         buf = None
     if buf is None:
-        _scan(*args, every, ends[:-1], ends[1:], np.empty(0, np.int32), counts, inner_len,
+        _scan(*args, every, slot_lo, slot_hi, np.empty(0, np.int32), counts, inner_len,
               outer_len, False)
-        slot_lo, slot_hi = _slots_in_visit_order(counts + 1, order, ends)
-        buf = np.empty(ends[n], dtype=np.int32)
+        total = _slots_in_visit_order(counts, 1, order, slot_lo, slot_hi)
+        buf = np.empty(total, dtype=np.int32)
         _scan(*args, every, slot_lo, slot_hi, buf, counts, inner_len, outer_len, True)
     if periodic.any():
         inner_counts = np.empty(n, dtype=np.int64)
