@@ -151,20 +151,18 @@ def assemble_ppe(pos, offsets, indices, period, row_of, dirichlet, number_densit
     ``divergence`` (``<div u*>_i`` per particle) the right-hand side is the mixed source
     ``-(1/dt) div u* + (relaxation/dt^2) (n* - n0)/n0`` (Tanaka & Masunaga 2010),
     otherwise the number-density source alone.  ``rows`` (optional) lists the particles
-    with a row, in order.  Rows come out sorted when the
-    neighbour lists are (as :class:`mpsflow.neighbors.NeighborList` keeps them); other
-    lists are sorted here.
+    with a row, in order.  Rows come out sorted when the neighbour lists are (as
+    :class:`mpsflow.neighbors.NeighborList` keeps them); other lists are sorted here.
 
     Without ``hint`` a counting pass over the neighbours sizes the rows, and the fill
-    writes them in place.  With ``hint`` (the row lengths of the last step's matrix,
-    see :func:`_room`; any integer type) the rows are filled straight into that much room and moved
-    together in one pass, then the arrays are shrunk in place: the count costs more than
-    the move, and the room is a few per cent above the matrix (rows written into slots
-    as long as the neighbour lists would take 1.4 times the matrix in 2D and about twice
-    in 3D).  The few rows that outgrow their room are filled again into spare room as
-    long as their neighbour lists; only where moving a row down would overwrite one not
-    yet moved does the step count after all.  Either way the matrix is the same, bit
-    for bit.
+    writes them in place.  With ``hint`` (the row lengths of the last step's matrix, any
+    integer type; see :func:`_room`) the rows are filled straight into that much room,
+    moved together in one pass, and the arrays shrunk in place: the count costs more
+    than the move, and the room is about 13 % above the matrix (slots as long as the
+    neighbour lists would take 1.4 times the matrix in 2D and about twice in 3D).  The
+    few rows that outgrow their room are filled again into spare room as long as their
+    neighbour lists; only where moving a row down would overwrite one not yet moved does
+    the step count after all.  Either way the matrix is the same, bit for bit.
     """
     dim = pos.shape[1]
     rhs = np.empty(n_rows)
