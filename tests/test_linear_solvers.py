@@ -240,25 +240,33 @@ def test_result_does_not_depend_on_the_thread_count(systems, method):
     assert np.array_equal(out[0][0], out[1][0])
 
 
-def test_assembly_rows_are_sorted_whatever_the_order_of_the_lists():
-    """Rows come out sorted from the sorted neighbour lists (no sort needed), and an
-    unsorted list gives the same matrix."""
-    rng = np.random.default_rng(3)
-    A, rhs, pos = ppe(2, 20, rng)
-    n = len(pos)
-    offsets, indices = build_pairs(pos, 3.1 * 0.002 * 1.13, np.zeros(2))
-    shuffled = indices.copy()
-    for i in range(n):
-        rng.shuffle(shuffled[offsets[i]:offsets[i + 1]])
+def assembly_inputs(rng):
+    """A jittered 20 x 20 lattice (d0 = 2 mm) with skin-wide neighbour lists, its number
+    density, a free surface in the top layers, and the assembly's constants."""
+    _, _, pos = ppe(2, 20, rng)
     d0 = 0.002
-    nd = np.empty(n)
+    offsets, indices = build_pairs(pos, 3.1 * d0 * 1.13, np.zeros(2))
+    nd = np.empty(len(pos))
     number_density(pos, offsets, indices, 2.1 * d0, np.zeros(2), nd)
     n0, _ = lattice_reference(2, 2.1 * d0, d0)
     n0_l, lam = lattice_reference(2, 3.1 * d0, d0)
     surface = pos[:, -1] > 17.5 * d0
-    row_of = np.arange(n, dtype=np.int64)
     kw = dict(re=3.1 * d0, n0_number_density=n0, n0_laplacian=n0_l, lambda0=lam,
-              density=1000.0, dt=3e-4, relaxation=0.2, compressibility=0.45e-9, n_rows=n)
+              density=1000.0, dt=3e-4, relaxation=0.2, compressibility=0.45e-9)
+    return pos, offsets, indices, nd, surface, kw
+
+
+def test_assembly_rows_are_sorted_whatever_the_order_of_the_lists():
+    """Rows come out sorted from the sorted neighbour lists (no sort needed), and an
+    unsorted list gives the same matrix."""
+    rng = np.random.default_rng(3)
+    pos, offsets, indices, nd, surface, kw = assembly_inputs(rng)
+    n = len(pos)
+    shuffled = indices.copy()
+    for i in range(n):
+        rng.shuffle(shuffled[offsets[i]:offsets[i + 1]])
+    row_of = np.arange(n, dtype=np.int64)
+    kw["n_rows"] = n
     got = [assemble_ppe(pos, offsets, ix, np.zeros(2), row_of, surface, nd, **kw)
            for ix in (indices, shuffled)]
     for indptr, cols, _, _ in got:
@@ -277,23 +285,13 @@ def test_assembly_from_the_last_row_lengths_gives_the_same_matrix_bit_for_bit(mo
     move would overwrite a row not yet moved the assembly counts after all.  Every path
     gives the counted matrix exactly (values compared bit for bit, not within a
     tolerance: the same arithmetic in the same order)."""
-    rng = np.random.default_rng(5)
-    _, _, pos = ppe(2, 20, rng)
+    pos, offsets, indices, nd, surface, kw = assembly_inputs(np.random.default_rng(5))
     n = len(pos)
-    d0 = 0.002
-    offsets, indices = build_pairs(pos, 3.1 * d0 * 1.13, np.zeros(2))
-    nd = np.empty(n)
-    number_density(pos, offsets, indices, 2.1 * d0, np.zeros(2), nd)
-    n0, _ = lattice_reference(2, 2.1 * d0, d0)
-    n0_l, lam = lattice_reference(2, 3.1 * d0, d0)
-    surface = pos[:, -1] > 17.5 * d0
     row_of = np.arange(n, dtype=np.int64)
     row_of[::7] = -1  # dummies: no row
     n_rows = int(np.count_nonzero(row_of >= 0))
     row_of[row_of >= 0] = np.arange(n_rows)
-    kw = dict(re=3.1 * d0, n0_number_density=n0, n0_laplacian=n0_l, lambda0=lam,
-              density=1000.0, dt=3e-4, relaxation=0.2, compressibility=0.45e-9,
-              n_rows=n_rows)
+    kw["n_rows"] = n_rows
     args = (pos, offsets, indices, np.zeros(2), row_of, surface, nd)
     counted = assemble_ppe(*args, **kw)
     exact = np.diff(counted[0])
