@@ -52,6 +52,7 @@ def test_arguments():
                               "dam-break-5k", "--solver", "cg", "--set", "skin=0.5"])
     assert args.quick and args.json == "x.json" and args.cases == ["dam-break-5k"]
     assert args.threads == "1" and args.solver == "cg" and args.set == ["skin=0.5"]
+    assert args.machine and not parser.parse_args(["--no-machine-probe"]).machine
 
 
 def test_interleaved_thread_counts_share_one_run():
@@ -69,3 +70,22 @@ def test_interleaved_thread_counts_share_one_run():
     assert r["speedup_rounds"]["2"] == [a / b for a, b in zip(per["1"], per["2"], strict=True)]
     assert r["speedup_median"]["2"] == sorted(r["speedup_rounds"]["2"])[1]
     assert "interleaved, 3 rounds" in bench.summary_table([r])
+
+
+def test_machine_probe_reports_bandwidths_and_speedups():
+    """The probe's record: read bandwidths (GB/s) and arithmetic speed-ups per thread
+    count, positive and finite (their size depends on the machine and its load, so only
+    their form is checked), the first count's speed-up exactly 1; and its table line."""
+    r = bench.machine_probe((1, 2), memory_bytes=8_000_000, cache_bytes=1_000_000, repeats=2)
+    assert r["probe"] and r["threads"] == [1, 2]
+    for key in ("memory_read_gb_per_s", "cache_read_gb_per_s", "compute_speedup"):
+        assert set(r[key]) == {"1", "2"}
+        assert all(np.isfinite(v) and v > 0 for v in r[key].values())
+    assert r["compute_speedup"]["1"] == 1.0
+    r["when"] = "start"
+    failed = {"name": "machine", "case": "machine", "threads": 2, "probe": True,
+              "when": "end", "error": "MemoryError"}
+    lines = bench.summary_table([r, failed]).splitlines()
+    assert lines[2].startswith("machine (start): 1 thr memory ")
+    assert "2 thr memory" in lines[2] and "arithmetic x" in lines[2]
+    assert lines[3] == "machine (end): MemoryError"

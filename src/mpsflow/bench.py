@@ -23,6 +23,10 @@ record holds:
   alone, Linux only); ``allocator``: the allocator setting of the run (``"keep"`` or
   ``"return"``, see :mod:`mpsflow.allocator`).
 
+A record of :func:`machine_probe` (``"probe": true``) before the first case and after
+the last says what the machine gave at those moments: read bandwidth from memory and
+from the cache, and the speed-up of an arithmetic loop, per thread count.
+
 The command line (``python -m mpsflow.bench`` or ``mpsflow bench``) prints one JSON
 record per line and then a short table.
 """
@@ -341,6 +345,55 @@ def run_interleaved(spec: dict, threads: tuple[int, ...], rounds: int) -> dict:
     }
 
 
+# ---------------------------------------------------------------- the machine
+
+
+def machine_probe(threads: tuple[int, ...] = (1, 2), memory_bytes: int = 104_000_000,
+                  cache_bytes: int = 4_000_000, repeats: int = 5) -> dict:
+    """What the machine gives right now, to read the benchmark figures by: the read
+    bandwidth from memory (a sum over ``memory_bytes``) and from the cache (over
+    ``cache_bytes``, many times), in GB/s, and the speed-up of an arithmetic loop, at
+    each thread count (the fastest of ``repeats`` tries).  On a machine shared with
+    other work these change from minute to minute, the memory bandwidth most; a
+    record at the start and at the end of a benchmark run says how far."""
+    import time
+
+    import numba
+    import numpy as np
+
+    from .kernels.probe import compute, read
+
+    big = np.ones(memory_bytes // 8)
+    small = np.ones(cache_bytes // 8)
+    passes = max(1, memory_bytes // cache_bytes)
+    read(small)
+    compute(10)
+
+    def fastest(f):
+        best = float("inf")
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            f()
+            best = min(best, time.perf_counter() - t0)
+        return best
+
+    memory, cache, arithmetic = {}, {}, {}
+    for t in threads:
+        numba.set_num_threads(min(t, numba.config.NUMBA_NUM_THREADS))
+        memory[str(t)] = big.nbytes / fastest(lambda: read(big)) / 1e9
+
+        def many():
+            for _ in range(passes):
+                read(small)
+
+        cache[str(t)] = passes * small.nbytes / fastest(many) / 1e9
+        arithmetic[str(t)] = fastest(lambda: compute(200_000))
+    first = str(threads[0])
+    return {"name": "machine", "probe": True, "threads": list(threads),
+            "memory_read_gb_per_s": memory, "cache_read_gb_per_s": cache,
+            "compute_speedup": {t: arithmetic[first] / v for t, v in arithmetic.items()}}
+
+
 # ---------------------------------------------------------------- driver
 
 
@@ -376,17 +429,31 @@ def _run_worker(spec: dict, timeout: float | None) -> dict:
 def run_benchmarks(quick: bool = False, json_path: str | os.PathLike[str] | None = None,
                    cases: list[str] | None = None, threads: tuple[int, ...] = (1, 2),
                    overrides: dict | None = None, solver: str | None = None,
-                   echo=print, interleave: int = 0) -> list[dict]:
+                   echo=print, interleave: int = 0, machine: bool = True) -> list[dict]:
     """Run the benchmarks; return (and with ``json_path`` write) the records.
 
     With ``interleave`` rounds, each case runs once, its thread counts taking turns
-    (:func:`run_interleaved`), instead of once per thread count."""
+    (:func:`run_interleaved`), instead of once per thread count.  With ``machine`` a
+    record of :func:`machine_probe` (``"probe": true``, ``"when"``: ``"start"`` or
+    ``"end"``) comes before the first case and after the last."""
     chosen = [c for c in CASES if (c.quick or not quick)] if not cases else [
         c for c in CASES if c.name in cases or c.case in cases]
     if cases and not chosen:
         known = ", ".join(c.name for c in CASES)
         raise ValueError(f"no benchmark named {', '.join(cases)} (known: {known})")
     records = []
+
+    def probe(when: str) -> None:
+        if not machine:
+            return
+        record = _run_worker({"name": "machine", "case": "machine", "threads": max(threads),
+                              "probe": list(threads)}, timeout=None)
+        record.update(probe=True, when=when)
+        records.append(record)
+        if echo is not None:
+            echo(json.dumps(record, sort_keys=True))
+
+    probe("start")
     for case in chosen:
         spec = _spec(case, 1, quick, dict(overrides or {}), solver)
         if interleave and not isinstance(spec, str):
@@ -404,6 +471,7 @@ def run_benchmarks(quick: bool = False, json_path: str | os.PathLike[str] | None
             records.append(record)
             if echo is not None:
                 echo(json.dumps(record, sort_keys=True))
+    probe("end")
     if json_path is not None:
         Path(json_path).write_text(json.dumps(records, indent=2, sort_keys=True) + "\n")
     if echo is not None:
@@ -416,6 +484,16 @@ def summary_table(records: list[dict]) -> str:
             f"{'iters':>6} {'solve%':>6} {'B/particle':>10}")
     lines = [head, "-" * len(head)]
     for r in records:
+        if r.get("probe"):
+            if "memory_read_gb_per_s" not in r:
+                lines.append(f"machine ({r.get('when', '')}): {r.get('error', 'no figures')}")
+                continue
+            per = ", ".join(
+                f"{t} thr memory {r['memory_read_gb_per_s'][str(t)]:.1f} GB/s, cache "
+                f"{r['cache_read_gb_per_s'][str(t)]:.1f} GB/s, arithmetic "
+                f"x{r['compute_speedup'][str(t)]:.2f}" for t in r["threads"])
+            lines.append(f"machine ({r.get('when', '')}): {per}")
+            continue
         if r.get("interleaved"):
             for t in r["threads"]:
                 key = str(t)
@@ -453,6 +531,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--interleave", type=int, default=0, metavar="ROUNDS",
                         help="compare the thread counts in one process, taking turns for "
                              "ROUNDS rounds (robust on a machine shared with other work)")
+    parser.add_argument("--no-machine-probe", dest="machine", action="store_false",
+                        help="skip the memory-bandwidth and arithmetic probe of the machine "
+                             "before the first case and after the last")
     parser.add_argument("--solver", metavar="METHOD",
                         help="pressure solver for every case (any method of "
                              "mpsflow.solvers.linear, listed in the parameters or not)")
@@ -467,7 +548,7 @@ def main(args: argparse.Namespace) -> int:
         overrides[key] = parse_value(value)
     threads = tuple(int(t) for t in str(args.threads).split(","))
     run_benchmarks(args.quick, args.json, args.cases, threads, overrides, args.solver,
-                   interleave=args.interleave)
+                   interleave=args.interleave, machine=args.machine)
     return 0
 
 
@@ -478,7 +559,9 @@ def _cli(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.worker:
         spec = json.loads(args.worker)
-        if spec.get("interleave"):
+        if spec.get("probe"):
+            print(json.dumps(machine_probe(tuple(spec["probe"]))))
+        elif spec.get("interleave"):
             counts, rounds = spec["interleave"]
             print(json.dumps(run_interleaved(spec, tuple(counts), int(rounds))))
         else:
@@ -491,5 +574,5 @@ if __name__ == "__main__":
     sys.exit(_cli())
 
 
-__all__ = ["CASES", "BenchCase", "add_arguments", "main", "run_benchmarks", "run_interleaved",
-           "run_one"]
+__all__ = ["CASES", "BenchCase", "add_arguments", "machine_probe", "main", "run_benchmarks",
+           "run_interleaved", "run_one"]
