@@ -6,48 +6,9 @@ physical time; the time-mean pressure profile within 5 % (relative L2) of
 ``0.02 sqrt(g H)`` (0.028 m/s for H = 0.2 m).
 """
 
-import numpy as np
 import pytest
 
-from mpsflow.cases import get_case
-from mpsflow.particles import FLUID
-from mpsflow.simulation import Simulation
-
-G = 9.81
-
-
-def run_tank(end_time=1.0, mean_from=0.5, **overrides):
-    """Run the built-in tank; return the measured numbers (SI units)."""
-    case = get_case("hydrostatic")
-    p = case.parameters(end_time=end_time, output_interval=end_time, **overrides)
-    setup = case.build(p)
-    fluid = setup.particles.kind == FLUID
-    sim = Simulation(p, setup)
-    width, depth, d0 = p.geometry.width, p.geometry.depth, p.particle_distance
-    acc = {"p": 0.0, "y": 0.0, "samples": 0, "vmax": 0.0, "vmax_t": 0.0, "outside": 0}
-
-    def record(sim, info):
-        pos, vel = sim.particles.pos[fluid], sim.particles.vel[fluid]
-        speed = float(np.sqrt((vel**2).sum(axis=1)).max())
-        if speed > acc["vmax"]:
-            acc["vmax"], acc["vmax_t"] = speed, sim.time
-        inside = ((pos[:, 0] >= 0.0) & (pos[:, 0] <= width) & (pos[:, -1] >= 0.0)
-                  & (pos[:, -1] <= depth + 3 * d0))
-        acc["outside"] = max(acc["outside"], int((~inside).sum()))
-        if sim.time >= mean_from - 1e-9:
-            acc["p"] = acc["p"] + sim.particles.pressure[fluid]
-            acc["y"] = acc["y"] + pos[:, -1]
-            acc["samples"] += 1
-
-    sim.callbacks.append(record)
-    sim.run()
-    p_mean = acc["p"] / acc["samples"]
-    exact = p.density * G * (depth - acc["y"] / acc["samples"])
-    return {
-        "l2": float(np.linalg.norm(p_mean - exact) / np.linalg.norm(exact)),
-        "vmax": acc["vmax"], "vmax_t": acc["vmax_t"], "outside": acc["outside"],
-        "limit": 0.02 * np.sqrt(G * depth), "fluid": int(fluid.sum()), "steps": sim.stats.steps,
-    }
+from mpsflow.analysis.still_water import run_tank
 
 
 def test_hydrostatic_tank_stays_still():

@@ -16,43 +16,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from mpsflow.cases import get_case  # noqa: E402
-from mpsflow.particles import FLUID  # noqa: E402
-from mpsflow.simulation import Simulation  # noqa: E402
+from mpsflow.analysis.still_water import G, run_tank  # noqa: E402
 
-G = 9.81
 PAPER = {"pressure_source": "density", "relaxation": 0.2, "pressure_gradient": "minimum",
          "surface_walls_in_gradient": True}
-
-
-def run(end_time=1.0, mean_from=0.5, **overrides):
-    case = get_case("hydrostatic")
-    p = case.parameters(end_time=end_time, output_interval=end_time, **overrides)
-    setup = case.build(p)
-    fluid = setup.particles.kind == FLUID
-    sim = Simulation(p, setup)
-    t, vmax, psum, ysum = [], [], 0.0, 0.0
-    count = [0]
-
-    def record(sim, info):
-        vel = sim.particles.vel[fluid]
-        t.append(sim.time)
-        vmax.append(float(np.sqrt((vel**2).sum(axis=1)).max()))
-        if sim.time >= mean_from - 1e-9:
-            nonlocal psum, ysum
-            psum = psum + sim.particles.pressure[fluid]
-            ysum = ysum + sim.particles.pos[fluid, -1]
-            count[0] += 1
-
-    sim.callbacks.append(record)
-    sim.run()
-    depth = p.geometry.depth
-    y = ysum / count[0]
-    pm = psum / count[0]
-    exact = p.density * G * (depth - y)
-    l2 = float(np.linalg.norm(pm - exact) / np.linalg.norm(exact))
-    return {"t": np.array(t), "vmax": np.array(vmax), "y": y, "p": pm, "l2": l2,
-            "depth": depth, "rho": p.density, "d0": p.particle_distance}
 
 
 def row_profile(r):
@@ -63,9 +30,9 @@ def row_profile(r):
 
 
 def main():
-    remedy = run()
-    paper = run(**PAPER)
-    limit = 0.02 * np.sqrt(G * remedy["depth"])
+    remedy = run_tank()
+    paper = run_tank(**PAPER)
+    limit = remedy["limit"]
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(8.0, 3.4))
     yy = np.linspace(0, remedy["depth"], 50)
     ax1.plot(remedy["rho"] * G * (remedy["depth"] - yy), yy, "k-", lw=1, label=r"$\rho g (H-y)$")
@@ -75,8 +42,8 @@ def main():
     ax1.set_xlabel("time-mean pressure, 0.5-1 s (Pa)")
     ax1.set_ylabel("y (m)")
     ax1.legend(fontsize=7, frameon=False)
-    ax2.semilogy(remedy["t"], remedy["vmax"], "-", lw=1, label="case defaults")
-    ax2.semilogy(paper["t"], paper["vmax"], "-", lw=1, label="paper's choices")
+    ax2.semilogy(remedy["t"], remedy["speed"], "-", lw=1, label="case defaults")
+    ax2.semilogy(paper["t"], paper["speed"], "-", lw=1, label="paper's choices")
     ax2.axhline(limit, color="k", ls="--", lw=0.8, label=r"$0.02\sqrt{gH}$")
     ax2.set_xlabel("t (s)")
     ax2.set_ylabel("max fluid speed (m/s)")
@@ -87,8 +54,8 @@ def main():
     print(f"wrote {out}")
     for name, r in (("case defaults", remedy), ("paper's choices", paper)):
         late = r["t"] >= 0.5
-        print(f"{name:16s} L2 {100 * r['l2']:.2f} %  max speed {r['vmax'].max():.4f} m/s "
-              f"(after 0.5 s: {r['vmax'][late].max():.4f}; at 1 s: {r['vmax'][-1]:.4f})")
+        print(f"{name:16s} L2 {100 * r['l2']:.2f} %  max speed {r['vmax']:.4f} m/s "
+              f"(after 0.5 s: {r['speed'][late].max():.4f}; at 1 s: {r['speed'][-1]:.4f})")
 
 
 if __name__ == "__main__":
