@@ -377,15 +377,14 @@ def machine_probe(threads: tuple[int, ...] = (1, 2), memory_bytes: int = 104_000
             best = min(best, time.perf_counter() - t0)
         return best
 
+    def many():
+        for _ in range(passes):
+            read(small)
+
     memory, cache, arithmetic = {}, {}, {}
     for t in threads:
         numba.set_num_threads(min(t, numba.config.NUMBA_NUM_THREADS))
         memory[str(t)] = big.nbytes / fastest(lambda: read(big)) / 1e9
-
-        def many():
-            for _ in range(passes):
-                read(small)
-
         cache[str(t)] = passes * small.nbytes / fastest(many) / 1e9
         arithmetic[str(t)] = fastest(lambda: compute(200_000))
     first = str(threads[0])
@@ -443,34 +442,30 @@ def run_benchmarks(quick: bool = False, json_path: str | os.PathLike[str] | None
         raise ValueError(f"no benchmark named {', '.join(cases)} (known: {known})")
     records = []
 
-    def probe(when: str) -> None:
-        if not machine:
-            return
-        record = _run_worker({"name": "machine", "case": "machine", "threads": max(threads),
-                              "probe": list(threads)}, timeout=None)
-        record.update(probe=True, when=when)
+    def emit(record: dict) -> None:
         records.append(record)
         if echo is not None:
             echo(json.dumps(record, sort_keys=True))
+
+    def probe(when: str) -> None:
+        if machine:
+            record = _run_worker({"name": "machine", "case": "machine",
+                                  "threads": max(threads), "probe": list(threads)},
+                                 timeout=None)
+            emit({**record, "probe": True, "when": when})
 
     probe("start")
     for case in chosen:
         spec = _spec(case, 1, quick, dict(overrides or {}), solver)
         if interleave and not isinstance(spec, str):
-            record = _run_worker({**spec, "threads": max(threads),
-                                  "interleave": [list(threads), interleave]}, timeout=None)
-            records.append(record)
-            if echo is not None:
-                echo(json.dumps(record, sort_keys=True))
+            emit(_run_worker({**spec, "threads": max(threads),
+                              "interleave": [list(threads), interleave]}, timeout=None))
             continue
         for t in threads:
             if isinstance(spec, str):
-                record = {"name": case.name, "case": case.case, "threads": t, "skipped": spec}
+                emit({"name": case.name, "case": case.case, "threads": t, "skipped": spec})
             else:
-                record = _run_worker({**spec, "threads": t}, timeout=None)
-            records.append(record)
-            if echo is not None:
-                echo(json.dumps(record, sort_keys=True))
+                emit(_run_worker({**spec, "threads": t}, timeout=None))
     probe("end")
     if json_path is not None:
         Path(json_path).write_text(json.dumps(records, indent=2, sort_keys=True) + "\n")
