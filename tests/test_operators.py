@@ -222,6 +222,44 @@ def test_kernels_with_a_longer_list_ignore_pairs_beyond_the_radius(dim, rng):
     assert np.allclose(a, b, rtol=1e-13)
 
 
+@pytest.mark.parametrize("dim", [2, 3])
+def test_select_instead_of_branch_keeps_every_sum_to_the_bit(dim, rng):
+    """Number density and explicit acceleration drop pairs outside the radius by a
+    select, not a branch (``operators.pair_weight``).  On a lattice with pairs exactly
+    at the radius (``r^2 = re^2``, counted, with ``w = 0``), a coincident pair (not
+    counted) and a list longer than the radius, they must give the sums of the
+    branching loop over the same list in the same order, bit for bit."""
+    pos = lattice(dim, 4, 1.0)
+    moved = rng.random(len(pos)) < 0.5  # the others keep pairs at exactly the radius
+    pos[moved] += 0.02 * rng.standard_normal((int(moved.sum()), dim))
+    pos = np.vstack([pos, pos[5]])  # a particle on top of particle 5
+    n = len(pos)
+    re, period = 2.0, np.zeros(dim)
+    offsets, indices = build_pairs(pos, re + 0.4, period, np.zeros(dim))
+    vel = rng.standard_normal((n, dim))
+    force = rng.standard_normal((n, dim))
+    gravity = np.array([0.0, -9.81, 0.5][:dim])
+    fluid = np.ones(n, dtype=bool)
+    density, acc = np.empty(n), np.empty((n, dim))
+    ops.number_density(pos, offsets, indices, re, period, density)
+    stages.explicit_acceleration(pos, vel, offsets, indices, re, 0.37, period, fluid, force,
+                                 gravity, acc)
+    at_radius = coincident = 0
+    for i in range(n):
+        s, a = 0.0, np.zeros(dim)
+        for j in indices[offsets[i]:offsets[i + 1]]:
+            r2 = float(sum((pos[j, d] - pos[i, d]) ** 2 for d in range(dim)))
+            at_radius += r2 == re * re
+            coincident += r2 == 0.0
+            if 0.0 < r2 <= re * re:
+                w = re / np.sqrt(r2) - 1.0
+                s += w
+                a += (vel[j] - vel[i]) * w
+        assert density[i] == s
+        assert np.array_equal(acc[i], 0.37 * a + force[i] + gravity)
+    assert at_radius > 0 and coincident == 2  # the cases the test is about occurred
+
+
 def test_max_speed_over_fluid_and_moving_walls(rng):
     vel = rng.standard_normal((50, 3))
     fluid = rng.random(50) < 0.5

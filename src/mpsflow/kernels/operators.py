@@ -25,6 +25,24 @@ def weight(r, re):
 
 
 @nb.njit(cache=True, inline="always")
+def pair_weight(r2, re, re2):
+    """``(w, inside)`` of a candidate pair at squared distance ``r2``: ``inside`` is
+    ``0 < r2 <= re2``, and there ``w = re / sqrt(r2) - 1`` as in :func:`weight`; outside
+    ``w`` is some finite number, to be dropped by a select (``w if inside else 0.0``),
+    not by a branch.
+
+    Which candidates of a neighbour list lie inside the radius follows no pattern once
+    the particles have left their initial lattice, and a branch on it is mispredicted
+    for a good share of them: in a 20k-particle dam break at ``T = 2.9`` the number
+    density took 2.06 ms with the branch and 1.01 ms with the select (0.80 and 1.06 ms
+    on the lattice of the first steps, where the branch is always predicted right).
+    Adding ``0.0`` leaves a sum that started at ``+0.0`` unchanged, so the results are
+    the same to the bit."""
+    q = r2 if r2 > 0.0 else 4.0 * re2  # a coincident pair is outside
+    return re / np.sqrt(q) - 1.0, q <= re2
+
+
+@nb.njit(cache=True, inline="always")
 def displacement(pos, i, j, period, out):
     """``out = r_j - r_i`` with the minimum image in periodic directions; returns |r|^2."""
     r2 = 0.0
@@ -83,8 +101,9 @@ def number_density(pos, offsets, indices, re, period, out):
         s = 0.0
         for k in range(offsets[i], offsets[i + 1]):
             r2 = distance_sq(pos, i, indices[k], period)
-            if r2 <= re2 and r2 > 0.0:
-                s += re / np.sqrt(r2) - 1.0
+            # branch-free (see :func:`pair_weight`): adds the same terms as ``if inside``
+            w, inside = pair_weight(r2, re, re2)
+            s += w if inside else 0.0
         out[i] = s
 
 

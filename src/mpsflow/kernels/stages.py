@@ -12,7 +12,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from .operators import distance_sq
+from .operators import distance_sq, pair_weight
 
 
 @nb.njit(cache=True, parallel=True)
@@ -41,10 +41,8 @@ def explicit_acceleration(pos, vel, offsets, indices, re, coef, period, fluid, f
         u2 = vel[i, 2] if dim > 2 else 0.0
         for k in range(offsets[i], offsets[i + 1]):
             j = indices[k]
-            r2 = distance_sq(pos, i, j, period)
-            if r2 > re2 or r2 <= 0.0:
-                continue
-            w = re / np.sqrt(r2) - 1.0
+            w, inside = pair_weight(distance_sq(pos, i, j, period), re, re2)
+            w = w if inside else 0.0  # a select, not a branch (see pair_weight)
             s0 += (vel[j, 0] - u0) * w
             if dim > 1:
                 s1 += (vel[j, 1] - u1) * w
