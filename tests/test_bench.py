@@ -3,6 +3,7 @@
 import argparse
 
 import numpy as np
+import pytest
 
 from mpsflow import bench, step
 from mpsflow.cases import get_case
@@ -38,6 +39,22 @@ def test_run_one_reports_the_record_fields():
     assert set(bench.STAGES) | {"output"} == set(r["stage_seconds"])
     table = bench.summary_table([r, {"name": "jet", "threads": 1, "skipped": "no case"}])
     assert "tiny" in table and "skipped: no case" in table
+
+
+def test_from_time_times_the_steps_of_a_developed_flow():
+    """``from_time`` advances untimed to that physical time: the timed steps start there
+    (the warm-up steps, each at most the time step of this tank, come in between)."""
+    spec = {"name": "tiny", "case": "hydrostatic", "particle_distance": 0.02, "threads": 1,
+            "steps": 2, "warmup": 1, "solver": None, "from_time": 0.05,
+            "overrides": [("end_time", 0.5)]}
+    r = bench.run_one(spec)
+    assert 0.05 <= r["timed_from_time"] < 0.05 + 0.02
+    assert bench.run_one({**spec, "from_time": 0.0})["timed_from_time"] < 0.02
+    with pytest.raises(ValueError, match="--from-time 0.5 s is not before the end"):
+        bench.run_one({**spec, "from_time": 0.5})
+    parser = argparse.ArgumentParser()
+    bench.add_arguments(parser)
+    assert parser.parse_args(["--from-time", "0.3"]).from_time == 0.3
 
 
 def test_spacing_reaches_the_particle_count():

@@ -234,8 +234,15 @@ def run_one(spec: dict) -> dict:
     t0 = time.perf_counter()
     sim.advance(far)
     first = time.perf_counter() - t0
+    develop = float(spec.get("from_time") or 0.0)
+    if develop >= far:
+        raise ValueError(f"--from-time {develop:g} s is not before the end of case "
+                         f"'{spec['case']}' ({far:g} s)")
+    while sim.state.time < develop:  # untimed, to a developed flow
+        sim.advance(far)
     for _ in range(spec.get("warmup", 2)):
         sim.advance(far)
+    timed_from = sim.state.time
     steps_peak = _reset_peak()
     step_times, cpu_times, stage_rows, cpu_rows, iterations = [], [], [], [], []
     with _StageClock(sim.state) as clock:
@@ -274,6 +281,7 @@ def run_one(spec: dict) -> dict:
         "solver": method,
         "tolerance": params.solver.tolerance,
         "steps": len(step_times),
+        "timed_from_time": timed_from,
         "us_per_particle_step": 1e6 * median / n,
         "us_per_particle_step_mean": 1e6 * float(np.mean(step_times)) / n,
         "cpu_us_per_particle_step": 1e6 * statistics.median(cpu_times) / n,
@@ -397,7 +405,7 @@ def machine_probe(threads: tuple[int, ...] = (1, 2), memory_bytes: int = 104_000
 
 
 def _spec(case: BenchCase, threads: int, quick: bool, extra: dict,
-          solver: str | None = None) -> dict | str:
+          solver: str | None = None, from_time: float = 0.0) -> dict | str:
     """What the worker needs, or a string saying why the case is skipped."""
     from .cases import get_case
 
@@ -409,7 +417,7 @@ def _spec(case: BenchCase, threads: int, quick: bool, extra: dict,
     d0 = spacing_for(case.case, case.particles, overrides) if case.particles else None
     return {"name": case.name, "case": case.case, "particle_distance": d0,
             "threads": threads, "steps": case.quick_steps if quick else case.steps,
-            "solver": solver,
+            "solver": solver, "from_time": from_time,
             "overrides": sorted(overrides.items())}
 
 
@@ -428,8 +436,15 @@ def _run_worker(spec: dict, timeout: float | None) -> dict:
 def run_benchmarks(quick: bool = False, json_path: str | os.PathLike[str] | None = None,
                    cases: list[str] | None = None, threads: tuple[int, ...] = (1, 2),
                    overrides: dict | None = None, solver: str | None = None,
-                   echo=print, interleave: int = 0, machine: bool = True) -> list[dict]:
+                   echo=print, interleave: int = 0, machine: bool = True,
+                   from_time: float = 0.0) -> list[dict]:
     """Run the benchmarks; return (and with ``json_path`` write) the records.
+
+    With ``from_time`` (s) each run first advances, untimed, to that physical time
+    and times the steps from there (``timed_from_time`` in the record): the first
+    steps start from the case's lattice, where every kernel's distance test comes out
+    the same way for every particle, and a developed flow costs more (see
+    docs/performance.md).  Interleaved runs start at the beginning.
 
     With ``interleave`` rounds, each case runs once, its thread counts taking turns
     (:func:`run_interleaved`), instead of once per thread count.  With ``machine`` a
@@ -456,7 +471,7 @@ def run_benchmarks(quick: bool = False, json_path: str | os.PathLike[str] | None
 
     probe("start")
     for case in chosen:
-        spec = _spec(case, 1, quick, dict(overrides or {}), solver)
+        spec = _spec(case, 1, quick, dict(overrides or {}), solver, from_time)
         if interleave and not isinstance(spec, str):
             emit(_run_worker({**spec, "threads": max(threads),
                               "interleave": [list(threads), interleave]}, timeout=None))
@@ -529,6 +544,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-machine-probe", dest="machine", action="store_false",
                         help="skip the memory-bandwidth and arithmetic probe of the machine "
                              "before the first case and after the last")
+    parser.add_argument("--from-time", type=float, default=0.0, metavar="SECONDS",
+                        help="advance each case, untimed, to this physical time and time "
+                             "the steps from there (a developed flow instead of the "
+                             "initial lattice)")
     parser.add_argument("--solver", metavar="METHOD",
                         help="pressure solver for every case (any method of "
                              "mpsflow.solvers.linear, listed in the parameters or not)")
@@ -543,7 +562,8 @@ def main(args: argparse.Namespace) -> int:
         overrides[key] = parse_value(value)
     threads = tuple(int(t) for t in str(args.threads).split(","))
     run_benchmarks(args.quick, args.json, args.cases, threads, overrides, args.solver,
-                   interleave=args.interleave, machine=args.machine)
+                   interleave=args.interleave, machine=args.machine,
+                   from_time=args.from_time)
     return 0
 
 
