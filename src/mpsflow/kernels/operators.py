@@ -26,10 +26,9 @@ def weight(r, re):
 
 @nb.njit(cache=True, inline="always")
 def pair_weight(r2, re, re2):
-    """``(w, inside)`` of a candidate pair at squared distance ``r2``: ``inside`` is
-    ``0 < r2 <= re2``, and there ``w = re / sqrt(r2) - 1`` as in :func:`weight`; outside
-    ``w`` is some finite number, to be dropped by a select (``w if inside else 0.0``),
-    not by a branch.
+    """The weight of a candidate pair at squared distance ``r2``: ``re / sqrt(r2) - 1``
+    as in :func:`weight` where ``0 < r2 <= re2``, else 0, chosen by a select, not a
+    branch.
 
     Which candidates of a neighbour list lie inside the radius follows no pattern once
     the particles have left their initial lattice, and a branch on it is mispredicted
@@ -40,7 +39,8 @@ def pair_weight(r2, re, re2):
     Adding ``0.0`` leaves a sum that started at ``+0.0`` unchanged, so the results are
     the same to the bit."""
     q = r2 if r2 > 0.0 else 4.0 * re2  # a coincident pair is outside
-    return re / np.sqrt(q) - 1.0, q <= re2
+    w = re / np.sqrt(q) - 1.0
+    return w if q <= re2 else 0.0
 
 
 @nb.njit(cache=True, inline="always")
@@ -102,9 +102,7 @@ def number_density(pos, offsets, indices, re, period, out):
         s = 0.0
         for k in range(offsets[i], offsets[i + 1]):
             r2 = distance_sq(pos, i, indices[k], period)
-            # branch-free (see :func:`pair_weight`): adds the same terms as ``if inside``
-            w, inside = pair_weight(r2, re, re2)
-            s += w if inside else 0.0
+            s += pair_weight(r2, re, re2)  # branch-free, the same terms as ``if inside``
         out[i] = s
 
 

@@ -41,8 +41,7 @@ def explicit_acceleration(pos, vel, offsets, indices, re, coef, period, fluid, f
         u2 = vel[i, 2] if dim > 2 else 0.0
         for k in range(offsets[i], offsets[i + 1]):
             j = indices[k]
-            w, inside = pair_weight(distance_sq(pos, i, j, period), re, re2)
-            w = w if inside else 0.0  # a select, not a branch (see pair_weight)
+            w = pair_weight(distance_sq(pos, i, j, period), re, re2)  # 0 outside, no branch
             s0 += (vel[j, 0] - u0) * w
             if dim > 1:
                 s1 += (vel[j, 1] - u1) * w
