@@ -35,14 +35,15 @@ BLOCK = 1024
 
 
 @nb.njit(cache=True, parallel=True)
-def _spgemm_count(xs, xe, xi, ys, ye, yi, ncols, rows, counts, chunk):
-    """``counts[t]``: the length of row ``rows[t]`` of ``X @ Y`` (row ``i`` of a matrix
-    is ``indices[s[i]:e[i]]``, see :class:`RowSlots`)."""
-    m = rows.shape[0]
+def _spgemm_count(xs, xe, xi, ys, ye, yi, ncols, m, rows, counts, chunk):
+    """``counts[t]``: the length of row ``i = rows[t]`` of ``X @ Y``, for ``t < m``; an
+    empty ``rows`` means every row, ``i = t`` (row ``i`` of a matrix is
+    ``indices[s[i]:e[i]]``, see :class:`RowSlots`)."""
+    every = rows.shape[0] == 0
     for c in nb.prange((m + chunk - 1) // chunk):
         mark = np.full(ncols, -1, np.int64)
         for t in range(c * chunk, min(m, (c + 1) * chunk)):
-            i = rows[t]
+            i = t if every else rows[t]
             cnt = 0
             for k in range(xs[i], xe[i]):
                 r = xi[k]
@@ -55,16 +56,17 @@ def _spgemm_count(xs, xe, xi, ys, ye, yi, ncols, rows, counts, chunk):
 
 
 @nb.njit(cache=True, parallel=True)
-def _spgemm_fill(xs, xe, xi, xv, ys, ye, yi, yv, ncols, rows, cs, ce, ci, cv, lengths, sort,
-                 chunk):
-    """Row ``i = rows[t]`` of ``X @ Y`` into the slot ``cs[i]:ce[i]``; ``lengths[i]``
-    receives its length, or -1 if it did not fit.  The slots must ascend with ``t``
-    (a marker before ``cs[i]`` is then one of an earlier row)."""
-    m = rows.shape[0]
+def _spgemm_fill(xs, xe, xi, xv, ys, ye, yi, yv, ncols, m, rows, cs, ce, ci, cv, lengths,
+                 sort, chunk):
+    """Row ``i = rows[t]`` of ``X @ Y`` (``t < m``; ``i = t`` where ``rows`` is empty)
+    into the slot ``cs[i]:ce[i]``; ``lengths[i]`` receives its length, or -1 if it did
+    not fit.  The slots must ascend with ``t`` (a marker before ``cs[i]`` is then one of
+    an earlier row)."""
+    every = rows.shape[0] == 0
     for c in nb.prange((m + chunk - 1) // chunk):
         mark = np.full(ncols, -1, np.int64)
         for t in range(c * chunk, min(m, (c + 1) * chunk)):
-            i = rows[t]
+            i = t if every else rows[t]
             start = cs[i]
             stop = ce[i]
             p = start
@@ -154,45 +156,47 @@ def spgemm(X, Y, hint: np.ndarray | None = None, sort: bool = True,
     m, ncols = X.shape[0], Y.shape[1]
     xs, xe, xi, xv = _rows(X)
     ys, ye, yi, yv = _rows(Y)
-    every = np.arange(m, dtype=np.int64)
-    lengths = np.empty(m, np.int64)
+    every = np.empty(0, np.int64)  # no row list: every row in turn
+    lengths = np.empty(m, np.int32)
     if hint is None or hint.shape[0] != m:
         counts = np.zeros(m, np.int64)
-        _spgemm_count(xs, xe, xi, ys, ye, yi, ncols, every, counts, _chunk(m))
+        _spgemm_count(xs, xe, xi, ys, ye, yi, ncols, m, every, counts, _chunk(m))
         indptr = np.zeros(m + 1, np.int64)
         np.cumsum(counts, out=indptr[1:])
         ci = np.empty(indptr[-1], np.int32)
         cv = np.empty(indptr[-1])
-        _spgemm_fill(xs, xe, xi, xv, ys, ye, yi, yv, ncols, every, indptr[:-1], indptr[1:],
+        _spgemm_fill(xs, xe, xi, xv, ys, ye, yi, yv, ncols, m, every, indptr[:-1], indptr[1:],
                      ci.view(np.uint32), cv, lengths, sort, _chunk(m))
         if slots:
             return RowSlots(indptr[:-1], indptr[1:], ci.view(np.uint32), cv, (m, ncols)), \
                 lengths
         return sp.csr_matrix((cv, ci, indptr), shape=(m, ncols)), lengths
     room = np.zeros(m + 1, np.int64)
-    np.cumsum(hint + 2 + hint // 16, out=room[1:])
+    np.cumsum(hint + 1 + hint // 16, out=room[1:])
     spare = int(room[-1]) // 16 + 64 if slots else 0
     ti = np.empty(room[-1] + spare, np.uint32)
     tv = np.empty(room[-1] + spare)
     starts, ends = room[:-1], room[1:]
-    _spgemm_fill(xs, xe, xi, xv, ys, ye, yi, yv, ncols, every, starts, ends, ti, tv, lengths,
-                 sort, _chunk(m))
+    _spgemm_fill(xs, xe, xi, xv, ys, ye, yi, yv, ncols, m, every, starts, ends, ti, tv,
+                 lengths, sort, _chunk(m))
     misfits = np.flatnonzero(lengths < 0)
     if misfits.size:
         counts = np.zeros(misfits.size, np.int64)
-        _spgemm_count(xs, xe, xi, ys, ye, yi, ncols, misfits, counts, _chunk(misfits.size))
+        _spgemm_count(xs, xe, xi, ys, ye, yi, ncols, misfits.size, misfits, counts,
+                      _chunk(misfits.size))
     if slots:
-        if misfits.size:
-            need = np.cumsum(counts)
-            if need[-1] > spare:  # not enough spare room: exact arrays after all
-                del ti, tv
-                return spgemm(X, Y, None, sort, slots)
-            starts, ends = starts.copy(), ends.copy()
-            ends[misfits] = room[-1] + need
-            starts[misfits] = ends[misfits] - counts
-            _spgemm_fill(xs, xe, xi, xv, ys, ye, yi, yv, ncols, misfits, starts, ends, ti,
-                         tv, lengths, sort, _chunk(misfits.size))
-        ends = starts + lengths
+        if not misfits.size:
+            return RowSlots(starts, starts + lengths, ti, tv, (m, ncols)), lengths
+        need = np.cumsum(counts)
+        if need[-1] > spare:  # not enough spare room: exact arrays after all
+            del ti, tv
+            return spgemm(X, Y, None, sort, slots)
+        ends = ends.copy()  # the misfits' starts move in place, in ``room``
+        ends[misfits] = room[-1] + need
+        starts[misfits] = ends[misfits] - counts
+        _spgemm_fill(xs, xe, xi, xv, ys, ye, yi, yv, ncols, misfits.size, misfits, starts,
+                     ends, ti, tv, lengths, sort, _chunk(misfits.size))
+        np.add(starts, lengths, out=ends)
         return RowSlots(starts, ends, ti, tv, (m, ncols)), lengths
     fitted = lengths.copy()
     if misfits.size:
@@ -203,8 +207,9 @@ def spgemm(X, Y, hint: np.ndarray | None = None, sort: bool = True,
     cv = np.empty(indptr[-1])
     _compact(starts, ti, tv, fitted, indptr, ci.view(np.uint32), cv)
     if misfits.size:
-        _spgemm_fill(xs, xe, xi, xv, ys, ye, yi, yv, ncols, misfits, indptr[:-1], indptr[1:],
-                     ci.view(np.uint32), cv, fitted, sort, _chunk(misfits.size))
+        _spgemm_fill(xs, xe, xi, xv, ys, ye, yi, yv, ncols, misfits.size, misfits,
+                     indptr[:-1], indptr[1:], ci.view(np.uint32), cv, fitted, sort,
+                     _chunk(misfits.size))
     return sp.csr_matrix((cv, ci, indptr), shape=(m, ncols)), lengths
 
 
