@@ -145,14 +145,16 @@ def _scan(spos_t, order, cell_of, cell_start, ncell, periodic, period, reach, r2
     contiguous range of ``spos_t``) are copied once into a work array, shifted to the
     periodic image nearest the cell; each particle of the cell then gets its distances
     to all of them in one vectorised loop per dimension.  Only the particles
-    ``order[visit]`` are done (``visit`` ascending).  Counting writes ``counts[i]``;
+    ``order[visit]`` are done (``visit`` ascending; an empty ``visit``: all of them, in
+    cell order).  Counting writes ``counts[i]``;
     storing writes the pairs of ``i`` into its slot ``buf[slot_lo[i]:slot_hi[i]]``, those
     within ``sqrt(inner2)`` from the front (``inner_len[i]`` of them), the others from
     the back (``outer_len[i]``); a slot shorter than the pairs plus one gets
     ``inner_len[i] = -1``.
     """
     dim = spos_t.shape[0]
-    nvisit = visit.shape[0]
+    every = visit.shape[0] == 0
+    nvisit = order.shape[0] if every else visit.shape[0]
     nrun = 2 * (2 * reach + 1) ** (dim - 1)
     chunk = 256
     for c in nb.prange((nvisit + chunk - 1) // chunk):
@@ -167,7 +169,7 @@ def _scan(spos_t, order, cell_of, cell_start, ncell, periodic, period, reach, r2
         last_cell = -1
         mc = 0
         for v in range(c * chunk, min(nvisit, (c + 1) * chunk)):
-            q = visit[v]
+            q = v if every else visit[v]
             i = order[q]
             ci = cell_of[i]
             if ci != last_cell:
@@ -421,7 +423,7 @@ def build_lists(
     inner_len = np.zeros(n, dtype=np.int64)
     outer_len = np.zeros(n, dtype=np.int64)
     args = (spos_t, order, cell_of, cell_start, ncell, periodic, period, reach, r2max, inner2)
-    every = np.arange(n, dtype=np.int64)
+    every = np.empty(0, dtype=np.int64)  # no visit list: every particle in cell order
     slot_lo = np.empty(n, dtype=np.int64)
     slot_hi = np.empty(n, dtype=np.int64)
     if hint is not None and hint.shape[0] == n:
