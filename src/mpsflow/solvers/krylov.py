@@ -14,7 +14,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from .multigrid import BLOCK, vcycle
+from .multigrid import BLOCK, U, vcycle
 
 CHUNK = 4096
 NONE, JACOBI, VCYCLE = 0, 1, 2
@@ -41,7 +41,7 @@ def spmv(indptr, indices, data, x, y):
     """``y = A x``."""
     for i in nb.prange(indptr.shape[0] - 1):
         s = 0.0
-        for k in range(indptr[i], indptr[i + 1]):
+        for k in range(U(indptr[i]), U(indptr[i + 1])):
             s += data[k] * x[indices[k]]
         y[i] = s
 
@@ -51,7 +51,7 @@ def residual(indptr, indices, data, x, b, r):
     """``r = b - A x``."""
     for i in nb.prange(indptr.shape[0] - 1):
         s = b[i]
-        for k in range(indptr[i], indptr[i + 1]):
+        for k in range(U(indptr[i]), U(indptr[i + 1])):
             s -= data[k] * x[indices[k]]
         r[i] = s
 

@@ -30,6 +30,11 @@ from numba.typed import List
 
 BLOCK = 1024
 
+# Loop counters that index arrays are made unsigned (``U``): numba checks every signed
+# index for a negative value (Python's wrap-around), which costs a sparse product
+# 17-31 % (docs/performance.md); an unsigned index has no such test.
+U = np.uint64
+
 
 # ---------------------------------------------------------------- sparse products
 
@@ -45,9 +50,9 @@ def _spgemm_count(xs, xe, xi, ys, ye, yi, ncols, m, rows, counts, chunk):
         for t in range(c * chunk, min(m, (c + 1) * chunk)):
             i = t if every else rows[t]
             cnt = 0
-            for k in range(xs[i], xe[i]):
+            for k in range(U(xs[i]), U(xe[i])):
                 r = xi[k]
-                for q in range(ys[r], ye[r]):
+                for q in range(U(ys[r]), U(ye[r])):
                     j = yi[q]
                     if mark[j] != i:
                         mark[j] = i
@@ -70,10 +75,10 @@ def _spgemm_fill(xs, xe, xi, xv, ys, ye, yi, yv, ncols, m, rows, cs, ce, ci, cv,
             start = cs[i]
             stop = ce[i]
             p = start
-            for k in range(xs[i], xe[i]):
+            for k in range(U(xs[i]), U(xe[i])):
                 r = xi[k]
                 a = xv[k]
-                for q in range(ys[r], ye[r]):
+                for q in range(U(ys[r]), U(ye[r])):
                     j = yi[q]
                     at = mark[j]
                     if at < start:
@@ -81,11 +86,11 @@ def _spgemm_fill(xs, xe, xi, xv, ys, ye, yi, yv, ncols, m, rows, cs, ce, ci, cv,
                             p = stop + 1
                             break
                         mark[j] = p
-                        ci[p] = j
-                        cv[p] = a * yv[q]
+                        ci[U(p)] = j
+                        cv[U(p)] = a * yv[q]
                         p += 1
                     else:
-                        cv[at] += a * yv[q]
+                        cv[U(at)] += a * yv[q]
                 if p > stop:
                     break
             if p > stop:
@@ -110,9 +115,11 @@ def _spgemm_fill(xs, xe, xi, xv, ys, ye, yi, yv, ncols, m, rows, cs, ce, ci, cv,
 def _compact(cs, ci, cv, lengths, out_p, out_i, out_v):
     """Copy the rows that fitted (``lengths >= 0``) from their slots to ``out``."""
     for i in nb.prange(lengths.shape[0]):
-        d = out_p[i]
-        s = cs[i]
-        for t in range(lengths[i]):
+        if lengths[i] <= 0:
+            continue
+        d = U(out_p[i])
+        s = U(cs[i])
+        for t in range(U(lengths[i])):
             out_i[d + t] = ci[s + t]
             out_v[d + t] = cv[s + t]
 
@@ -221,7 +228,7 @@ def _spmv_add(indptr, indices, data, x, y, beta):
     """``y = beta y + A x``."""
     for i in nb.prange(indptr.shape[0] - 1):
         s = 0.0
-        for k in range(indptr[i], indptr[i + 1]):
+        for k in range(U(indptr[i]), U(indptr[i + 1])):
             s += data[k] * x[indices[k]]
         y[i] = beta * y[i] + s
 
@@ -258,7 +265,7 @@ def gs_forward_from_zero(indptr, indices, data, dinv, b, x, block, marks):
         lo = c * block
         for i in range(lo, min(n, lo + block)):
             s = b[i]
-            for k in range(marks[0, i], marks[1, i]):
+            for k in range(U(marks[0, i]), U(marks[1, i])):
                 s -= data[k] * x[indices[k]]
             x[i] = s * dinv[i]
 
@@ -269,16 +276,17 @@ def residual_after_forward(indptr, indices, data, x, b, r, marks):
     diagonal and same-block lower terms, so only the other blocks' lower part and the
     upper part of each row are left to read (about half the matrix)."""
     for i in nb.prange(indptr.shape[0] - 1):
-        d = marks[1, i]
-        if d < indptr[i + 1] and indices[d] == i:
+        d = U(marks[1, i])
+        end = U(indptr[i + 1])
+        if d < end and indices[d] == i:
             s = 0.0
-            for k in range(indptr[i], marks[0, i]):
+            for k in range(U(indptr[i]), U(marks[0, i])):
                 s -= data[k] * x[indices[k]]
-            start = d + 1
+            start = d + U(1)
         else:  # no stored diagonal (x_i = 0): the whole row
             s = b[i]
-            start = indptr[i]
-        for k in range(start, indptr[i + 1]):
+            start = U(indptr[i])
+        for k in range(start, end):
             s -= data[k] * x[indices[k]]
         r[i] = s
 
@@ -296,18 +304,18 @@ def gs_backward(indptr, indices, data, dinv, b, x, delta, block, marks):
         hi = min(n, lo + block)
         for i in range(hi - 1, lo - 1, -1):
             s = b[i]
-            end = indptr[i + 1]
-            diag = marks[1, i]
-            for k in range(indptr[i], diag):
+            end = U(indptr[i + 1])
+            diag = U(marks[1, i])
+            for k in range(U(indptr[i]), diag):
                 s -= data[k] * x[indices[k]]
             k = diag
             if k < end and indices[k] == i:
                 s -= data[k] * x[i]
-                k += 1
+                k += U(1)
             while k < end and indices[k] < hi:
                 j = indices[k]
                 s -= data[k] * (x[j] + delta[j])
-                k += 1
+                k += U(1)
             for t in range(k, end):
                 s -= data[t] * x[indices[t]]
             # no stored diagonal: x_i = 0, as the in-place sweep would leave it
