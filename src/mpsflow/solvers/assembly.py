@@ -22,6 +22,7 @@ import numba as nb
 import numpy as np
 import scipy.sparse as sp
 
+from ..kernels import U
 from ..kernels.operators import distance_sq, weight
 
 
@@ -71,7 +72,7 @@ def _fill(pos, offsets, indices, re, period, row_of, dirichlet, number_density, 
         at = -1
         p = start
         last = -1
-        for k in range(offsets[i], offsets[i + 1]):
+        for k in range(U(offsets[i]), U(offsets[i + 1])):
             j = indices[k]
             if row_of[j] < 0:
                 continue
@@ -89,8 +90,8 @@ def _fill(pos, offsets, indices, re, period, row_of, dirichlet, number_density, 
                 unsorted[r] = True
             last = j
             if p < stop:
-                cols[p] = row_of[j]
-                vals[p] = -a
+                cols[U(p)] = row_of[j]
+                vals[U(p)] = -a
             p += 1
         if at < 0:
             at = p
@@ -98,8 +99,8 @@ def _fill(pos, offsets, indices, re, period, row_of, dirichlet, number_density, 
         if p > stop:
             lengths[r] = -1
         else:
-            cols[at] = r
-            vals[at] = diag
+            cols[U(at)] = r
+            vals[U(at)] = diag
             lengths[r] = p - start
         rhs[r] = source_coef * (number_density[i] - n0) / n0 + divergence_coef * divergence[i]
 
@@ -129,14 +130,15 @@ def _compact(sources, lengths, spilled, spill_cols, spill_vals, indptr, cols, va
     arrays where ``spilled[r]``) down to ``indptr[r]``.  Safe in one pass in row order
     when ``indptr[r + 1]`` is never above where row ``r + 1`` was written."""
     for r in range(lengths.shape[0]):
-        d = indptr[r]
-        s = sources[r]
+        d = U(indptr[r])
+        s = U(sources[r])
+        n = U(lengths[r])  # every length is set (>= 1) when this runs
         if spilled[r]:
-            for t in range(lengths[r]):
+            for t in range(n):
                 cols[d + t] = spill_cols[s + t]
                 vals[d + t] = spill_vals[s + t]
         elif d != s:
-            for t in range(lengths[r]):
+            for t in range(n):
                 cols[d + t] = cols[s + t]
                 vals[d + t] = vals[s + t]
 
@@ -172,6 +174,9 @@ def assemble_ppe(pos, offsets, indices, period, row_of, dirichlet, number_densit
     div_coef = 0.0 if divergence is None else -1.0 / dt
     if divergence is None:
         divergence = np.zeros(1) if pos.shape[0] == 0 else np.zeros(pos.shape[0])
+    indices = np.asarray(indices)
+    if indices.dtype == np.int32:
+        indices = indices.view(np.uint32)  # no test for negative indices in the loops
     args = (pos, offsets, indices, re, period, row_of, dirichlet, number_density,
             n0_number_density, coef_lap, compressibility / dt**2, relaxation / dt**2,
             divergence, div_coef)

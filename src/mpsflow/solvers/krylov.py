@@ -14,7 +14,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from .multigrid import BLOCK, U, vcycle
+from ..kernels import U
+from .multigrid import BLOCK, vcycle
 
 CHUNK = 4096
 NONE, JACOBI, VCYCLE = 0, 1, 2

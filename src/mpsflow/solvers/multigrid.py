@@ -28,12 +28,9 @@ import scipy.linalg
 import scipy.sparse as sp
 from numba.typed import List
 
-BLOCK = 1024
+from ..kernels import U
 
-# Loop counters that index arrays are made unsigned (``U``): numba checks every signed
-# index for a negative value (Python's wrap-around), which costs a sparse product
-# 17-31 % (docs/performance.md); an unsigned index has no such test.
-U = np.uint64
+BLOCK = 1024
 
 
 # ---------------------------------------------------------------- sparse products
