@@ -28,7 +28,7 @@ def dot(a, b):
     part = np.zeros(nchunk)
     for c in nb.prange(nchunk):
         s = 0.0
-        for i in range(c * CHUNK, min(n, (c + 1) * CHUNK)):
+        for i in range(U(c * CHUNK), U(min(n, (c + 1) * CHUNK))):
             s += a[i] * b[i]
         part[c] = s
     total = 0.0
@@ -65,7 +65,7 @@ def _update_xr(x, r, p, q, alpha):
     part = np.zeros(nchunk)
     for c in nb.prange(nchunk):
         s = 0.0
-        for i in range(c * CHUNK, min(n, (c + 1) * CHUNK)):
+        for i in range(U(c * CHUNK), U(min(n, (c + 1) * CHUNK))):
             x[i] += alpha * p[i]
             ri = r[i] - alpha * q[i]
             r[i] = ri

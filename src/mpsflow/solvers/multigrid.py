@@ -239,13 +239,13 @@ def row_marks(indptr, indices, data, block, marks, dinv):
     n = indptr.shape[0] - 1
     for i in nb.prange(n):
         lo = (i // block) * block
-        k = indptr[i]
-        end = indptr[i + 1]
+        k = U(indptr[i])
+        end = U(indptr[i + 1])
         while k < end and indices[k] < lo:
-            k += 1
+            k += U(1)
         marks[0, i] = k
         while k < end and indices[k] < i:
-            k += 1
+            k += U(1)
         marks[1, i] = k
         dinv[i] = 0.0
         if k < end and indices[k] == i and data[k] != 0.0:
@@ -260,7 +260,7 @@ def gs_forward_from_zero(indptr, indices, data, dinv, b, x, block, marks):
     n = indptr.shape[0] - 1
     for c in nb.prange((n + block - 1) // block):
         lo = c * block
-        for i in range(lo, min(n, lo + block)):
+        for i in range(U(lo), U(min(n, lo + block))):
             s = b[i]
             for k in range(U(marks[0, i]), U(marks[1, i])):
                 s -= data[k] * x[indices[k]]
@@ -299,9 +299,10 @@ def gs_backward(indptr, indices, data, dinv, b, x, delta, block, marks):
     for c in nb.prange((n + block - 1) // block):
         lo = c * block
         hi = min(n, lo + block)
-        for i in range(hi - 1, lo - 1, -1):
+        for back in range(hi - lo):
+            i = U(hi - 1 - back)
             s = b[i]
-            end = U(indptr[i + 1])
+            end = U(indptr[i + U(1)])
             diag = U(marks[1, i])
             for k in range(U(indptr[i]), diag):
                 s -= data[k] * x[indices[k]]
