@@ -462,8 +462,9 @@ def build_lists(
     inner_offsets = np.zeros(n + 1, dtype=np.int64)
     if with_inner:
         np.cumsum(inner_counts, out=inner_offsets[1:])
-    indices = np.empty(offsets[n], dtype=np.int32)
-    inner_indices = np.empty(inner_offsets[n], dtype=np.int32)
+    # unsigned: the kernels index arrays with them, without numba's negative-index test
+    indices = np.empty(offsets[n], dtype=np.uint32)
+    inner_indices = np.empty(inner_offsets[n], dtype=np.uint32)
     _transpose(slot_lo, slot_hi, buf, inner_len, outer_len, offsets, inner_offsets, indices,
                inner_indices, with_inner, nb.get_num_threads())
     return PairLists(offsets, indices, inner_offsets, inner_indices)
@@ -539,12 +540,12 @@ class NeighborList:
     period: np.ndarray
     lower: np.ndarray
     offsets: np.ndarray = field(default_factory=lambda: np.zeros(1, dtype=np.int64))
-    indices: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int32))
+    indices: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.uint32))
     reference: np.ndarray | None = None
     builds: int = 0
     inner_cutoff: float | None = None
     inner_offsets: np.ndarray = field(default_factory=lambda: np.zeros(1, dtype=np.int64))
-    inner_indices: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int32))
+    inner_indices: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.uint32))
 
     def update(self, pos: np.ndarray, force: bool = False,
                inner_cutoff: float | None = None) -> bool:

@@ -15,6 +15,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from . import U
+
 
 @nb.njit(cache=True, inline="always")
 def weight(r, re):
@@ -100,7 +102,7 @@ def number_density(pos, offsets, indices, re, period, out):
     re2 = re * re
     for i in nb.prange(n):
         s = 0.0
-        for k in range(offsets[i], offsets[i + 1]):
+        for k in range(U(offsets[i]), U(offsets[i + 1])):
             r2 = distance_sq(pos, i, indices[k], period)
             s += pair_weight(r2, re, re2)  # branch-free, the same terms as ``if inside``
         out[i] = s
@@ -138,7 +140,7 @@ def scalar_gradient(pos, phi, offsets, indices, re, n0, period, active_i, source
         v2 = 0.0
         phi_i = phi[i]
         phi_hat = phi_i
-        for k in range(offsets[i], offsets[i + 1]):
+        for k in range(U(offsets[i]), U(offsets[i + 1])):
             j = indices[k]
             if not source_j[j]:
                 continue
@@ -187,7 +189,7 @@ def vector_laplacian(pos, u, offsets, indices, re, n0, lambda0, period, active_i
             out[i, d] = 0.0
         if not active_i[i]:
             continue
-        for k in range(offsets[i], offsets[i + 1]):
+        for k in range(U(offsets[i]), U(offsets[i + 1])):
             j = indices[k]
             if not source_j[j]:
                 continue
@@ -212,7 +214,7 @@ def scalar_laplacian(pos, phi, offsets, indices, re, n0, lambda0, period, active
         if not active_i[i]:
             continue
         s = 0.0
-        for k in range(offsets[i], offsets[i + 1]):
+        for k in range(U(offsets[i]), U(offsets[i + 1])):
             j = indices[k]
             if not source_j[j]:
                 continue
@@ -237,7 +239,7 @@ def collision(pos, vel, offsets, indices, period, moving, solid, distance, resti
             new_vel[i, d] = vel[i, d]
         if not moving[i]:
             continue
-        for k in range(offsets[i], offsets[i + 1]):
+        for k in range(U(offsets[i]), U(offsets[i + 1])):
             j = indices[k]
             if not (moving[j] or solid[j]):
                 continue
@@ -287,7 +289,7 @@ def vector_divergence(pos, u, offsets, indices, re, n0, period, active_i, source
         if not active_i[i]:
             continue
         s = 0.0
-        for k in range(offsets[i], offsets[i + 1]):
+        for k in range(U(offsets[i]), U(offsets[i + 1])):
             j = indices[k]
             if not source_j[j]:
                 continue
@@ -307,7 +309,7 @@ def neighbour_minimum(pos, phi, i, offsets, indices, re, period, mask):
     """The minimum of ``phi`` over ``i`` and its neighbours ``j`` with ``mask[j]`` closer
     than ``re`` (``phi_hat_i`` of Koshizuka, Nobe & Oka 1998)."""
     phi_hat = phi[i]
-    for k in range(offsets[i], offsets[i + 1]):
+    for k in range(U(offsets[i]), U(offsets[i + 1])):
         j = indices[k]
         if mask[j] and phi[j] < phi_hat and distance_sq(pos, i, j, period) < re * re:
             phi_hat = phi[j]
@@ -336,7 +338,7 @@ def corrected_scalar_gradient(pos, phi, offsets, indices, re, n0, period, active
         phi_hat = phi[i]
         if use_minimum:
             phi_hat = neighbour_minimum(pos, phi, i, offsets, indices, re, period, source_j)
-        for k in range(offsets[i], offsets[i + 1]):
+        for k in range(U(offsets[i]), U(offsets[i + 1])):
             j = indices[k]
             if not source_j[j]:
                 continue
@@ -389,7 +391,7 @@ def stabilized_gradient(pos, phi, offsets, indices, re, n0, period, active_i, so
         g = np.zeros(dim)
         s = np.zeros(dim)
         phi_hat = neighbour_minimum(pos, phi, i, offsets, indices, re, period, stabilizer_j)
-        for k in range(offsets[i], offsets[i + 1]):
+        for k in range(U(offsets[i]), U(offsets[i + 1])):
             j = indices[k]
             if not (source_j[j] or stabilizer_j[j]):
                 continue

@@ -21,6 +21,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from . import U
 from .operators import displacement, weight
 
 
@@ -42,7 +43,7 @@ def velocity_gradient(pos, vel, offsets, indices, re, n0, period, active_i, sour
         if not active_i[i]:
             continue
         dx = np.empty(dim)
-        for k in range(offsets[i], offsets[i + 1]):
+        for k in range(U(offsets[i]), U(offsets[i + 1])):
             j = indices[k]
             if not source_j[j]:
                 continue
@@ -125,7 +126,7 @@ def stress_divergence(pos, tau, offsets, indices, re, n0, period, active_i, sour
         if not active_i[i]:
             continue
         dx = np.empty(dim)
-        for k in range(offsets[i], offsets[i + 1]):
+        for k in range(U(offsets[i]), U(offsets[i + 1])):
             j = indices[k]
             if not source_j[j]:
                 continue
@@ -162,7 +163,7 @@ def shepard_fill(pos, values, offsets, indices, re, period, active_i, source_j):
         dx = np.empty(dim)
         acc = np.zeros(nc)
         total = 0.0
-        for k in range(offsets[i], offsets[i + 1]):
+        for k in range(U(offsets[i]), U(offsets[i + 1])):
             j = indices[k]
             if not source_j[j]:
                 continue

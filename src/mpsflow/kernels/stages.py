@@ -12,6 +12,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from . import U
 from .operators import distance_sq, pair_weight
 
 
@@ -39,7 +40,7 @@ def explicit_acceleration(pos, vel, offsets, indices, re, coef, period, fluid, f
         u0 = vel[i, 0]
         u1 = vel[i, 1] if dim > 1 else 0.0
         u2 = vel[i, 2] if dim > 2 else 0.0
-        for k in range(offsets[i], offsets[i + 1]):
+        for k in range(U(offsets[i]), U(offsets[i + 1])):
             j = indices[k]
             w = pair_weight(distance_sq(pos, i, j, period), re, re2)  # 0 outside, no branch
             s0 += (vel[j, 0] - u0) * w

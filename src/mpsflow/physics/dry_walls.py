@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import numba as nb
 
+from ..kernels import U
 from ..kernels.operators import distance_sq
 
 
@@ -33,7 +34,7 @@ def mark_dry_walls(pos, offsets, indices, re, period, is_wall, is_fluid, flags):
         if not is_wall[i]:
             continue
         wet = False
-        for k in range(offsets[i], offsets[i + 1]):
+        for k in range(U(offsets[i]), U(offsets[i + 1])):
             j = indices[k]
             if is_fluid[j] and distance_sq(pos, i, j, period) <= re2:
                 wet = True
