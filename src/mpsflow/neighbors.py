@@ -20,6 +20,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
+from .kernels import U
 from .kernels.stages import bounding_box
 
 SUBDIVISION = 2  # cells per search radius: a (2k+1)**dim stencil of cells r/k wide
@@ -226,9 +227,9 @@ def _scan(spos_t, order, cell_of, cell_start, ncell, periodic, period, reach, r2
                 j = cand_id[u]
                 other = j != i
                 inside = r2[u] <= inner2
-                buf[front] = j
+                buf[U(front)] = j
                 front += inside & other
-                buf[back - 1] = j
+                buf[U(back - 1)] = j
                 back -= (r2[u] <= r2max) & (not inside) & other
             inner_len[i] = front - slot_lo[i]
             outer_len[i] = slot_hi[i] - back
@@ -243,10 +244,10 @@ def _transposed_counts(slot_lo, slot_hi, buf, inner_len, outer_len, counts, inne
     counts[:] = 0
     inner_counts[:] = 0
     for j in range(n):
-        for k in range(slot_lo[j], slot_lo[j] + inner_len[j]):
+        for k in range(U(slot_lo[j]), U(slot_lo[j] + inner_len[j])):
             counts[buf[k]] += 1
             inner_counts[buf[k]] += 1
-        for k in range(slot_hi[j] - outer_len[j], slot_hi[j]):
+        for k in range(U(slot_hi[j] - outer_len[j]), U(slot_hi[j])):
             counts[buf[k]] += 1
 
 
@@ -267,21 +268,23 @@ def _transpose(slot_lo, slot_hi, buf, inner_len, outer_len, offsets, inner_offse
         fill = offsets[lo:hi].copy()
         inner_fill = inner_offsets[lo:hi].copy()
         for j in range(n):
-            for k in range(slot_lo[j], slot_lo[j] + inner_len[j]):
+            for k in range(U(slot_lo[j]), U(slot_lo[j] + inner_len[j])):
                 i = buf[k]
                 if i < lo or i >= hi:
                     continue
-                indices[fill[i - lo]] = j
-                fill[i - lo] += 1
+                at = U(i - lo)
+                indices[U(fill[at])] = j
+                fill[at] += 1
                 if with_inner:
-                    inner_indices[inner_fill[i - lo]] = j
-                    inner_fill[i - lo] += 1
-            for k in range(slot_hi[j] - outer_len[j], slot_hi[j]):
+                    inner_indices[U(inner_fill[at])] = j
+                    inner_fill[at] += 1
+            for k in range(U(slot_hi[j] - outer_len[j]), U(slot_hi[j])):
                 i = buf[k]
                 if i < lo or i >= hi:
                     continue
-                indices[fill[i - lo]] = j
-                fill[i - lo] += 1
+                at = U(i - lo)
+                indices[U(fill[at])] = j
+                fill[at] += 1
 
 
 @nb.njit(cache=True, parallel=True)
@@ -429,7 +432,7 @@ def build_lists(
     if hint is not None and hint.shape[0] == n:
         total = _slots_in_visit_order(hint + hint // 8, 3, order, slot_lo, slot_hi)
         spare = total // 16 + 1024  # room for the particles whose slot is too small
-        buf = np.empty(total + spare, dtype=np.int32)
+        buf = np.empty(total + spare, dtype=np.uint32)
         _scan(*args, every, slot_lo, slot_hi, buf, counts, inner_len, outer_len, True)
         misfits = np.flatnonzero(inner_len[order] < 0)  # positions in cell order
         if misfits.size:
@@ -446,10 +449,10 @@ def build_lists(
     else:
         buf = None
     if buf is None:
-        _scan(*args, every, slot_lo, slot_hi, np.empty(0, np.int32), counts, inner_len,
+        _scan(*args, every, slot_lo, slot_hi, np.empty(0, np.uint32), counts, inner_len,
               outer_len, False)
         total = _slots_in_visit_order(counts, 1, order, slot_lo, slot_hi)
-        buf = np.empty(total, dtype=np.int32)
+        buf = np.empty(total, dtype=np.uint32)
         _scan(*args, every, slot_lo, slot_hi, buf, counts, inner_len, outer_len, True)
     if periodic.any():
         inner_counts = np.empty(n, dtype=np.int64)
