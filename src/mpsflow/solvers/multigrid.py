@@ -37,14 +37,14 @@ BLOCK = 1024
 
 
 @nb.njit(cache=True, parallel=True)
-def _spgemm_count(xs, xe, xi, ys, ye, yi, ncols, m, rows, counts, chunk):
-    """``counts[t]``: the length of row ``i = rows[t]`` of ``X @ Y``, for ``t < m``; an
-    empty ``rows`` means every row, ``i = t`` (row ``i`` of a matrix is
-    ``indices[s[i]:e[i]]``, see :class:`RowSlots`)."""
+def _spgemm_count(xs, xe, xi, ys, ye, yi, ncols, rows, counts, tasks):
+    """``counts[t]``: the length of row ``i = rows[t]`` of ``X @ Y``; an empty ``rows``
+    means every row, ``i = t`` (row ``i`` of a matrix is ``indices[s[i]:e[i]]``, see
+    :class:`RowSlots`).  Task ``c`` does ``tasks[c] <= t < tasks[c + 1]``."""
     every = rows.shape[0] == 0
-    for c in nb.prange((m + chunk - 1) // chunk):
+    for c in nb.prange(tasks.shape[0] - 1):
         mark = np.full(ncols, -1, np.int64)
-        for t in range(c * chunk, min(m, (c + 1) * chunk)):
+        for t in range(tasks[c], tasks[c + 1]):
             i = t if every else rows[t]
             cnt = 0
             for k in range(U(xs[i]), U(xe[i])):
@@ -58,16 +58,16 @@ def _spgemm_count(xs, xe, xi, ys, ye, yi, ncols, m, rows, counts, chunk):
 
 
 @nb.njit(cache=True, parallel=True)
-def _spgemm_fill(xs, xe, xi, xv, ys, ye, yi, yv, ncols, m, rows, cs, ce, ci, cv, lengths,
-                 sort, chunk):
-    """Row ``i = rows[t]`` of ``X @ Y`` (``t < m``; ``i = t`` where ``rows`` is empty)
-    into the slot ``cs[i]:ce[i]``; ``lengths[i]`` receives its length, or -1 if it did
-    not fit.  The slots must ascend with ``t`` (a marker before ``cs[i]`` is then one of
-    an earlier row)."""
+def _spgemm_fill(xs, xe, xi, xv, ys, ye, yi, yv, ncols, rows, cs, ce, ci, cv, lengths,
+                 sort, tasks):
+    """Row ``i = rows[t]`` of ``X @ Y`` (``i = t`` where ``rows`` is empty) into the
+    slot ``cs[i]:ce[i]``; ``lengths[i]`` receives its length, or -1 if it did not fit.
+    Task ``c`` does ``tasks[c] <= t < tasks[c + 1]``.  The slots must ascend with ``t``
+    (a marker before ``cs[i]`` is then one of an earlier row)."""
     every = rows.shape[0] == 0
-    for c in nb.prange((m + chunk - 1) // chunk):
+    for c in nb.prange(tasks.shape[0] - 1):
         mark = np.full(ncols, -1, np.int64)
-        for t in range(c * chunk, min(m, (c + 1) * chunk)):
+        for t in range(tasks[c], tasks[c + 1]):
             i = t if every else rows[t]
             start = cs[i]
             stop = ce[i]
@@ -121,10 +121,22 @@ def _compact(cs, ci, cv, lengths, out_p, out_i, out_v):
             out_v[d + t] = cv[s + t]
 
 
-def _chunk(rows: int) -> int:
-    """Rows per task: at most 64 tasks (each clears a marker as long as a row of the
-    result), at least 64 rows each."""
-    return max(64, -(-rows // 64))
+def _tasks(m: int, indptr: np.ndarray | None = None) -> np.ndarray:
+    """Bounds of the tasks over ``m`` rows: at most 64 tasks (each clears a marker as
+    long as a row of the result), at least 64 rows each.  With ``indptr`` (of ``X``,
+    CSR) the tasks hold about equal numbers of ``X``'s non-zeros rather than of rows: a
+    row's work grows with them, and the threads take contiguous runs of tasks, so rows
+    of unequal length in one part of the matrix (the single-particle aggregates at the
+    end of ``R``) would leave a thread idle.  Either way every row is computed alike,
+    so the result does not depend on the bounds."""
+    chunk = max(64, -(-m // 64))
+    count = max(1, -(-m // chunk))
+    if indptr is None or m == 0:
+        return np.minimum(np.arange(count + 1, dtype=np.int64) * chunk, m)
+    total = int(indptr[m])
+    bounds = np.searchsorted(indptr[:m + 1], (np.arange(count + 1) * total) // count)
+    bounds[0], bounds[-1] = 0, m
+    return bounds.astype(np.int64)
 
 
 class RowSlots(NamedTuple):
@@ -161,16 +173,17 @@ def spgemm(X, Y, hint: np.ndarray | None = None, sort: bool = True,
     xs, xe, xi, xv = _rows(X)
     ys, ye, yi, yv = _rows(Y)
     every = np.empty(0, np.int64)  # no row list: every row in turn
+    work = _tasks(m, None if isinstance(X, RowSlots) else X.indptr)
     lengths = np.empty(m, np.int32)
     if hint is None or hint.shape[0] != m:
         counts = np.zeros(m, np.int64)
-        _spgemm_count(xs, xe, xi, ys, ye, yi, ncols, m, every, counts, _chunk(m))
+        _spgemm_count(xs, xe, xi, ys, ye, yi, ncols, every, counts, work)
         indptr = np.zeros(m + 1, np.int64)
         np.cumsum(counts, out=indptr[1:])
         ci = np.empty(indptr[-1], np.int32)
         cv = np.empty(indptr[-1])
-        _spgemm_fill(xs, xe, xi, xv, ys, ye, yi, yv, ncols, m, every, indptr[:-1], indptr[1:],
-                     ci.view(np.uint32), cv, lengths, sort, _chunk(m))
+        _spgemm_fill(xs, xe, xi, xv, ys, ye, yi, yv, ncols, every, indptr[:-1], indptr[1:],
+                     ci.view(np.uint32), cv, lengths, sort, work)
         if slots:
             return RowSlots(indptr[:-1], indptr[1:], ci.view(np.uint32), cv, (m, ncols)), \
                 lengths
@@ -181,13 +194,12 @@ def spgemm(X, Y, hint: np.ndarray | None = None, sort: bool = True,
     ti = np.empty(room[-1] + spare, np.uint32)
     tv = np.empty(room[-1] + spare)
     starts, ends = room[:-1], room[1:]
-    _spgemm_fill(xs, xe, xi, xv, ys, ye, yi, yv, ncols, m, every, starts, ends, ti, tv,
-                 lengths, sort, _chunk(m))
+    _spgemm_fill(xs, xe, xi, xv, ys, ye, yi, yv, ncols, every, starts, ends, ti, tv,
+                 lengths, sort, work)
     misfits = np.flatnonzero(lengths < 0)
     if misfits.size:
         counts = np.zeros(misfits.size, np.int64)
-        _spgemm_count(xs, xe, xi, ys, ye, yi, ncols, misfits.size, misfits, counts,
-                      _chunk(misfits.size))
+        _spgemm_count(xs, xe, xi, ys, ye, yi, ncols, misfits, counts, _tasks(misfits.size))
     if slots:
         if not misfits.size:
             return RowSlots(starts, starts + lengths, ti, tv, (m, ncols)), lengths
@@ -198,8 +210,8 @@ def spgemm(X, Y, hint: np.ndarray | None = None, sort: bool = True,
         ends = ends.copy()  # the misfits' starts move in place, in ``room``
         ends[misfits] = room[-1] + need
         starts[misfits] = ends[misfits] - counts
-        _spgemm_fill(xs, xe, xi, xv, ys, ye, yi, yv, ncols, misfits.size, misfits, starts,
-                     ends, ti, tv, lengths, sort, _chunk(misfits.size))
+        _spgemm_fill(xs, xe, xi, xv, ys, ye, yi, yv, ncols, misfits, starts,
+                     ends, ti, tv, lengths, sort, _tasks(misfits.size))
         np.add(starts, lengths, out=ends)
         return RowSlots(starts, ends, ti, tv, (m, ncols)), lengths
     fitted = lengths.copy()
@@ -211,9 +223,9 @@ def spgemm(X, Y, hint: np.ndarray | None = None, sort: bool = True,
     cv = np.empty(indptr[-1])
     _compact(starts, ti, tv, fitted, indptr, ci.view(np.uint32), cv)
     if misfits.size:
-        _spgemm_fill(xs, xe, xi, xv, ys, ye, yi, yv, ncols, misfits.size, misfits,
+        _spgemm_fill(xs, xe, xi, xv, ys, ye, yi, yv, ncols, misfits,
                      indptr[:-1], indptr[1:], ci.view(np.uint32), cv, fitted, sort,
-                     _chunk(misfits.size))
+                     _tasks(misfits.size))
     return sp.csr_matrix((cv, ci, indptr), shape=(m, ncols)), lengths
 
 
