@@ -174,9 +174,6 @@ def assemble_ppe(pos, offsets, indices, period, row_of, dirichlet, number_densit
     div_coef = 0.0 if divergence is None else -1.0 / dt
     if divergence is None:
         divergence = np.zeros(1) if pos.shape[0] == 0 else np.zeros(pos.shape[0])
-    indices = np.asarray(indices)
-    if indices.dtype == np.int32:
-        indices = indices.view(np.uint32)  # no test for negative indices in the loops
     args = (pos, offsets, indices, re, period, row_of, dirichlet, number_density,
             n0_number_density, coef_lap, compressibility / dt**2, relaxation / dt**2,
             divergence, div_coef)
