@@ -16,6 +16,8 @@ from mpsflow.solvers.multigrid import (
     Hierarchy,
     RowSlots,
     _jacobi_radius,
+    _spgemm_fill,
+    _tasks,
     aggregates,
     aggregation_setup,
     spgemm,
@@ -203,6 +205,40 @@ def test_sparse_product_matches_scipy(systems):
         assert in_room == (hint is not short)
         C2, _ = spgemm(R, slotted)
         assert abs(C2 - ref).max() <= 1e-12 * abs(ref).max()
+
+
+def test_product_tasks_share_the_work_and_not_the_result(systems):
+    """The tasks of a sparse product hold about equal numbers of the left matrix's
+    non-zeros, also where its long rows all come first (as in ``R``, whose last rows are
+    single-particle aggregates); each task at most one row above an equal share.  The
+    product is the same, bit for bit, with tasks of equal rows."""
+    A, _, _ = systems[3]
+    h = Hierarchy(A)
+    P, R = h.transfer[0]
+    AP, _ = spgemm(A, P, sort=False)
+    lengths = np.diff(R.indptr)
+    tasks = _tasks(R.shape[0], R.indptr)
+    assert tasks[0] == 0 and tasks[-1] == R.shape[0] and np.all(np.diff(tasks) >= 0)
+    work = np.diff(R.indptr[tasks])
+    count = tasks.shape[0] - 1
+    assert work.max() <= R.nnz / count + lengths.max()
+    # the same product from tasks of equal rows (the fill kernel called directly)
+    every = np.empty(0, np.int64)
+    xs, xe, xi, xv = R.indptr[:-1].astype(np.int64), R.indptr[1:].astype(np.int64), \
+        R.indices.view(np.uint32), R.data
+    ys, ye, yi, yv = AP.indptr[:-1].astype(np.int64), AP.indptr[1:].astype(np.int64), \
+        AP.indices.view(np.uint32), AP.data
+    C, _ = spgemm(R, AP)
+    cs = C.indptr[:-1].astype(np.int64)
+    ce = C.indptr[1:].astype(np.int64)
+    ci = np.empty_like(C.indices).view(np.uint32)
+    cv = np.empty_like(C.data)
+    got = np.empty(R.shape[0], np.int32)
+    _spgemm_fill(xs, xe, xi, xv, ys, ye, yi, yv, AP.shape[1], every, cs, ce, ci, cv, got,
+                 True, _tasks(R.shape[0]))
+    assert np.array_equal(got, np.diff(C.indptr))
+    assert np.array_equal(ci, C.indices.view(np.uint32))
+    assert np.array_equal(cv, C.data)
 
 
 def test_every_row_has_a_coarse_representation(systems):
