@@ -39,3 +39,34 @@ def test_a_cache_elsewhere_is_left_alone(tmp_path, monkeypatch):
     (tmp_path / "__pycache__" / "a.f-1.py311.nbi").write_text("compiled")
     assert not kernel_cache.check(tmp_path)
     assert (tmp_path / "__pycache__" / "a.f-1.py311.nbi").exists()
+
+
+def test_every_cached_kernel_has_a_cache_entry_of_its_own():
+    """numba files a cached kernel under its function's module, name and line, and finds
+    it again by signature and code, not by flags (such as ``parallel``): two compiled
+    twins of one Python function would share the entry and load each other's code.
+    Every cached kernel of the package must therefore have an index file of its own."""
+    import importlib
+    import pkgutil
+
+    from numba.core.registry import CPUDispatcher
+
+    import mpsflow
+
+    seen = {}
+    for info in pkgutil.walk_packages(mpsflow.__path__, "mpsflow."):
+        if info.name.endswith(".__main__"):
+            continue  # runs the command line
+        module = importlib.import_module(info.name)
+        for name, obj in vars(module).items():
+            if not isinstance(obj, CPUDispatcher) or obj._cache is None:
+                continue
+            if getattr(obj, "__module__", module.__name__) != module.__name__:
+                continue  # imported from another module: counted there
+            cache = obj._cache
+            if not getattr(cache, "_enabled", True):
+                continue
+            index = (cache._cache_path, cache._cache_file._index_name)
+            assert index not in seen, f"{info.name}.{name} shares {index[1]} with {seen[index]}"
+            seen[index] = f"{info.name}.{name}"
+    assert any("row_marks_serial" in i[1] for i in seen)  # the twins were found

@@ -20,6 +20,7 @@ depend on the number of threads.  The coarsest level is solved with a dense inve
 
 from __future__ import annotations
 
+import types
 from typing import NamedTuple
 
 import numba as nb
@@ -338,11 +339,28 @@ def gs_backward(indptr, indices, data, dinv, b, x, delta, block, marks):
 # region costs more than the work (and, on a loaded machine, a thread that is not
 # scheduled holds up every region), and the results are the same.
 PARALLEL_ROWS = 8192
-_spmv_add_serial = nb.njit(cache=True)(_spmv_add.py_func)
-_gs_forward_serial = nb.njit(cache=True)(gs_forward_from_zero.py_func)
-_row_marks_serial = nb.njit(cache=True)(row_marks.py_func)
-_residual_serial = nb.njit(cache=True)(residual_after_forward.py_func)
-_gs_backward_serial = nb.njit(cache=True)(gs_backward.py_func)
+
+
+def _serial_twin(kernel):
+    """``kernel`` compiled without ``parallel``, cached under a name of its own.
+
+    numba files a cached kernel under its function's name and finds it again by its
+    signature and code, not by its flags: a twin compiled from the same function would
+    share the entry, and each would load whichever of the two was saved last (the
+    parallel ``row_marks``, called from Python, ran serially that way)."""
+    f = kernel.py_func
+    twin = types.FunctionType(f.__code__, f.__globals__, f.__name__ + "_serial",
+                              f.__defaults__, f.__closure__)
+    twin.__qualname__ = f.__qualname__ + "_serial"
+    twin.__doc__ = f.__doc__
+    return nb.njit(cache=True)(twin)
+
+
+_spmv_add_serial = _serial_twin(_spmv_add)
+_gs_forward_serial = _serial_twin(gs_forward_from_zero)
+_row_marks_serial = _serial_twin(row_marks)
+_residual_serial = _serial_twin(residual_after_forward)
+_gs_backward_serial = _serial_twin(gs_backward)
 
 
 @nb.njit(cache=True)
