@@ -346,8 +346,9 @@ def _serial_twin(kernel):
 
     numba files a cached kernel under its function's name and finds it again by its
     signature and code, not by its flags: a twin compiled from the same function would
-    share the entry, and each would load whichever of the two was saved last (the
-    parallel ``row_marks``, called from Python, ran serially that way)."""
+    share the entry, and both would load whichever of the two was compiled and saved
+    first after the cache was cleared (the parallel ``row_marks``, called from Python,
+    ran serially that way)."""
     f = kernel.py_func
     twin = types.FunctionType(f.__code__, f.__globals__, f.__name__ + "_serial",
                               f.__defaults__, f.__closure__)
