@@ -41,11 +41,10 @@ def capture(case_name: str, steps: int, from_time: float):
         sys.exit(spec)
     sim, params, _ = bench._simulation(spec)
     far = params.end_time
-    if from_time >= far:
-        sys.exit(f"--from-time {from_time:g} s is not before the end of case "
-                 f"'{case.case}' ({far:g} s)")
-    while sim.state.time < from_time:  # with the case's own steps, as mpsflow bench
-        sim.advance(far)
+    try:
+        bench.develop(sim, far, from_time, case.case)
+    except ValueError as exc:
+        sys.exit(str(exc))
     caught = []
     solve = sim.state.solver.solve
 

@@ -16,6 +16,7 @@ from mpsflow.solvers.multigrid import (
     Hierarchy,
     RowSlots,
     _jacobi_radius,
+    _rows,
     _spgemm_fill,
     _tasks,
     aggregates,
@@ -223,19 +224,13 @@ def test_product_tasks_share_the_work_and_not_the_result(systems):
     count = tasks.shape[0] - 1
     assert work.max() <= R.nnz / count + lengths.max()
     # the same product from tasks of equal rows (the fill kernel called directly)
-    every = np.empty(0, np.int64)
-    xs, xe, xi, xv = R.indptr[:-1].astype(np.int64), R.indptr[1:].astype(np.int64), \
-        R.indices.view(np.uint32), R.data
-    ys, ye, yi, yv = AP.indptr[:-1].astype(np.int64), AP.indptr[1:].astype(np.int64), \
-        AP.indices.view(np.uint32), AP.data
     C, _ = spgemm(R, AP)
-    cs = C.indptr[:-1].astype(np.int64)
-    ce = C.indptr[1:].astype(np.int64)
+    cs, ce, _, _ = _rows(C)
     ci = np.empty_like(C.indices).view(np.uint32)
     cv = np.empty_like(C.data)
     got = np.empty(R.shape[0], np.int32)
-    _spgemm_fill(xs, xe, xi, xv, ys, ye, yi, yv, AP.shape[1], every, cs, ce, ci, cv, got,
-                 True, _tasks(R.shape[0]))
+    _spgemm_fill(*_rows(R), *_rows(AP), AP.shape[1], np.empty(0, np.int64), cs, ce, ci, cv,
+                 got, True, _tasks(R.shape[0]))
     assert np.array_equal(got, np.diff(C.indptr))
     assert np.array_equal(ci, C.indices.view(np.uint32))
     assert np.array_equal(cv, C.data)

@@ -215,6 +215,17 @@ def _simulation(spec: dict):
     return sim, params, method
 
 
+def develop(sim, far: float, from_time: float, case: str) -> None:
+    """Advance ``sim``, untimed and with the case's own steps, to the physical time
+    ``from_time`` (a developed flow); ``far`` is the case's end time, which
+    ``from_time`` must be before."""
+    if from_time >= far:
+        raise ValueError(f"--from-time {from_time:g} s is not before the end of case "
+                         f"'{case}' ({far:g} s)")
+    while sim.state.time < from_time:
+        sim.advance(far)
+
+
 def run_one(spec: dict) -> dict:
     """Run one benchmark in this process; ``spec`` comes from :func:`_spec`."""
     import statistics
@@ -234,12 +245,7 @@ def run_one(spec: dict) -> dict:
     t0 = time.perf_counter()
     sim.advance(far)
     first = time.perf_counter() - t0
-    develop = float(spec.get("from_time") or 0.0)
-    if develop >= far:
-        raise ValueError(f"--from-time {develop:g} s is not before the end of case "
-                         f"'{spec['case']}' ({far:g} s)")
-    while sim.state.time < develop:  # untimed, to a developed flow
-        sim.advance(far)
+    develop(sim, far, float(spec.get("from_time") or 0.0), spec["case"])
     for _ in range(spec.get("warmup", 2)):
         sim.advance(far)
     timed_from = sim.state.time
