@@ -228,7 +228,7 @@ class FakeSimulation:
 def test_resume_calls_the_hook(capsys, monkeypatch, tmp_path):
     seen = []
 
-    def resume(folder):
+    def resume(folder, end_time=None):
         seen.append(folder)
         return FakeSimulation()
 
@@ -239,7 +239,8 @@ def test_resume_calls_the_hook(capsys, monkeypatch, tmp_path):
 
 def test_interrupt_and_crash(capsys, monkeypatch, tmp_path):
     def resume_with(error):
-        monkeypatch.setattr(simulation, "resume", lambda folder: FakeSimulation(fail=error),
+        monkeypatch.setattr(simulation, "resume",
+                            lambda folder, end_time=None: FakeSimulation(fail=error),
                             raising=False)
 
     resume_with(KeyboardInterrupt())

@@ -191,7 +191,6 @@ def test_recorder_state_survives_a_restart(tmp_path):
     state = {i: r.state_dict() for i, r in enumerate(a.recorders)}
     b = Simulation(p, jet.build(p), None)
     arrays, scalars = a.checkpoint_data()
-    a.reset_caches()  # what writing a scheduled checkpoint does (see simulation.py)
     b.restore(arrays, scalars)
     b._start()
     for i, r in enumerate(b.recorders):

@@ -2,8 +2,9 @@
 
 Bit for bit on one thread and with the default multi-threaded kernels alike: every
 kernel loop writes per particle (no cross-thread reductions), the multigrid hierarchy is
-built with a seeded generator, and after every checkpoint the neighbour list and the
-preconditioner are rebuilt in the running simulation exactly as a resumed one builds them.
+built with a seeded generator, and a checkpoint holds the caches that decide the next
+steps' bits: the positions the neighbour list was built from and the multigrid transfer
+operators with their age (mpsflow.restart).
 """
 
 import numpy as np
@@ -72,3 +73,53 @@ def test_thread_count_does_not_change_results():
         sim.run()
         positions.append(sim.particles.pos.copy())
     assert np.array_equal(positions[0], positions[1])
+
+
+def test_resume_with_a_later_end_time_extends_the_run(tmp_path, capsys):
+    """``mpsflow run --resume DIR --end-time T`` past the run's end goes on to T and ends
+    with the particles of a run straight to T, to the bit (the checkpoint at the old end
+    holds the neighbour list's and the preconditioner's state); the new end is in
+    parameters.json and in the checkpoints."""
+    import json
+
+    from mpsflow.cli import main
+
+    common = ["dam-break", "--quiet", "--set", "particle_distance=0.0146",
+              "--set", "output_interval=0.01"]
+    assert main(["run", *common, "--end-time", "0.05", "--out", str(tmp_path / "a")]) == 0
+    assert main(["run", "--resume", str(tmp_path / "a"), "--end-time", "0.1", "--quiet"]) == 0
+    assert main(["run", *common, "--end-time", "0.1", "--out", str(tmp_path / "b")]) == 0
+    a = load_checkpoint(latest_checkpoint(tmp_path / "a"))
+    b = load_checkpoint(latest_checkpoint(tmp_path / "b"))
+    assert a.scalars["time"] == b.scalars["time"] == 0.1
+    assert a.scalars["step"] == b.scalars["step"]
+    for key, value in b.arrays.items():
+        if key.startswith(("particles.", "state.")):
+            assert np.array_equal(value, a.arrays[key]), key
+    assert a.parameters["end_time"] == 0.1
+    params = json.loads((tmp_path / "a" / "parameters.json").read_text())["parameters"]
+    assert params["end_time"] == 0.1
+    summary = json.loads((tmp_path / "a" / "summary.json").read_text())
+    assert summary["time"] == 0.1 and summary["steps"] == b.scalars["step"]
+    capsys.readouterr()
+    # an end before the checkpoint's time is refused with one line
+    assert main(["run", "--resume", str(tmp_path / "a"), "--end-time", "0.05"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "is at t = 0.1 s; give a later end time" in err
+
+
+def test_resume_from_a_signal_checkpoint_is_bit_identical(tmp_path):
+    """A checkpoint written between scheduled ones (as on SIGINT) resumes exactly too."""
+    case = get_case("dam-break")
+    params = case.parameters(particle_distance=0.0146, end_time=0.06, output_interval=0.02)
+    full = Simulation(params, case.build(params), tmp_path / "full")
+    full.run()
+    part = Simulation(params, case.build(params), tmp_path / "part")
+    part.run(end_time=0.031)  # stops at the first step past 0.031, between outputs
+    part.write_checkpoint()
+    resumed = resume(tmp_path / "part")
+    assert 0.031 <= resumed.time < 0.04
+    resumed.run()
+    assert resumed.state.step == full.state.step
+    for key in STATE:
+        assert np.array_equal(getattr(resumed.particles, key), getattr(full.particles, key)), key

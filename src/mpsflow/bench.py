@@ -269,7 +269,7 @@ def run_one(spec: dict) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         writer = OutputWriter(Path(tmp), sim.provenance())
         t0 = time.perf_counter()
-        writer.write(sim)
+        writer.write(sim.particles.pos, sim.point_arrays(), sim.output_field(), 0)
         output_seconds = time.perf_counter() - t0
     median = statistics.median(step_times)
     stages = {k: statistics.median(r[k] for r in stage_rows) for k in STAGES}

@@ -1,5 +1,5 @@
 """The ``mpsflow`` command: ``run``, ``cases``, ``show``, ``init``, ``report``, ``plot``,
-``bench``.
+``bench``, ``warmup``.
 
 Bad input of any kind ends with exit status 2 and one line on stderr,
 ``mpsflow: error: ...``, naming the key (or file) and what was expected.  A run stopped
@@ -34,7 +34,7 @@ from .config import (
 PROG = "mpsflow"
 # files a run writes; --overwrite removes these (and nothing else) from the output folder
 OUTPUT_PATTERNS = ("parameters.json", "summary.json", "*.pvd", "*.vtu", "checkpoint_*.h5",
-                   "probes/*.csv", "jet_*.csv", "jet_*.json",
+                   "failed_*.vtu", "probes/*.csv", "jet_*.csv", "jet_*.json",
                    ".*.tmp")
 
 
@@ -81,7 +81,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", "-o", metavar="DIR",
                      help="output folder (default: runs/<case name or file name>)")
     run.add_argument("--end-time", type=float, metavar="T",
-                     help="physical end time in seconds (same as --set end_time=T)")
+                     help="physical end time in seconds (same as --set end_time=T); with"
+                          " --resume, a time after the run's end extends it")
     run.add_argument("--overwrite", action="store_true",
                      help="replace the output of an earlier run in the output folder")
     run.add_argument("--quiet", "-q", action="store_true", help="no progress bar or log lines")
@@ -120,6 +121,7 @@ TOOL_COMMANDS = (
     ("report", "report", "figures and metrics.json from a finished jet run"),
     ("plot", "plots", "snapshots, probe time series and an animation of a run"),
     ("bench", "bench", "benchmarks: microseconds per particle-step, stages, memory"),
+    ("warmup", "warmup", "compile every kernel once (2D and 3D), for install scripts and jobs"),
 )
 
 
@@ -217,6 +219,17 @@ def cmd_run(args: argparse.Namespace) -> int:
     return run_simulation(sim, out, None, args.quiet)
 
 
+def say_if_compiling(quiet: bool) -> None:
+    """One line before a run that will compile the kernels (the first after an install)."""
+    if quiet:
+        return
+    from .warmup import cache_is_cold
+
+    if cache_is_cold():
+        print(f"{PROG}: compiling kernels, first run only: about a minute"
+              f" ('{PROG} warmup' does it ahead)", file=sys.stderr, flush=True)
+
+
 def _resume(args: argparse.Namespace) -> int:
     if args.case or args.set or args.out or args.overwrite:
         raise CommandError("--resume DIR continues the run in DIR; CASE, --set, --out and"
@@ -231,9 +244,12 @@ def _resume(args: argparse.Namespace) -> int:
     from .io.checkpoint import CheckpointError
 
     try:
-        sim = resume(folder)
+        sim = resume(folder, end_time=args.end_time)
     except (ValueError, CheckpointError) as exc:
         raise CommandError(str(exc)) from None
+    if not args.quiet:
+        print(f"{PROG}: resuming {folder} at t = {sim.time:g} s (step {sim.state.step}),"
+              f" to {sim.params.end_time:g} s", file=sys.stderr, flush=True)
     return run_simulation(sim, folder, args.end_time, args.quiet)
 
 
@@ -241,6 +257,7 @@ def run_simulation(sim: Any, out: Path, end_time: float | None, quiet: bool) -> 
     """Run ``sim`` with progress output; print the summary (exit status 0, 130 if stopped)."""
     from .progress import Progress
 
+    say_if_compiling(quiet)
     end = sim.params.end_time if end_time is None else min(end_time, sim.params.end_time)
     progress = None if quiet else Progress(end, sim.time)
     if progress is not None:

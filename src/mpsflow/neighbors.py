@@ -581,6 +581,24 @@ class NeighborList:
         self.builds += 1
         return True
 
+    def state_dict(self) -> dict:
+        """What rebuilds this list exactly (:meth:`load_state_dict`): the positions it was
+        built from and its inner radius (empty before the first build)."""
+        if self.reference is None:
+            return {}
+        inner = -1.0 if self.inner_cutoff is None else float(self.inner_cutoff)
+        return {"reference": self.reference, "inner_cutoff": inner}
+
+    def load_state_dict(self, d: dict) -> None:
+        """Build the list of :meth:`state_dict` again: the same pairs in the same order
+        (rows sorted by particle index), the same reference for the skin test."""
+        if "reference" not in d:
+            self.reference = None
+            return
+        inner = float(d["inner_cutoff"])
+        self.inner_cutoff = None if inner < 0.0 else inner
+        self.update(np.array(d["reference"], dtype=np.float64), force=True)
+
     @property
     def pair_count(self) -> int:
         return int(self.indices.shape[0])

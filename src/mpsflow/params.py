@@ -85,10 +85,28 @@ class HealthParameters(Section):
     """Numerical health checks, every step: stop (with a checkpoint) or warn."""
 
     non_finite: Action = Field("stop", description="NaN or infinite position/velocity/pressure")
-    out_of_bounds: Action = Field("warn", description="fluid particle left the domain box")
+    out_of_bounds: Action = Field(
+        "stop", description="more than lost_fraction of the fluid left the domain box"
+    )
+    lost_fraction: float = Field(
+        0.01, ge=0.0, le=1.0,
+        description="share of the fluid that may leave the box with a warning only",
+    )
     courant: Action = Field("stop", description="Courant number above the limit (fixed dt)")
     courant_limit: float = Field(1.0, gt=0.0, description="largest Courant number allowed")
     solver: Action = Field("stop", description="pressure solve not converged within its cap")
+    runaway: Action = Field(
+        "stop", description="fluid far faster than the case can produce, or dt collapsed"
+    )
+    runaway_speed_factor: float = Field(
+        3.0, gt=0.0,
+        description="runaway above this times sqrt(2 g H) + the fastest wall or inflow",
+    )
+    dt_collapse: float = Field(
+        0.05, ge=0.0, lt=1.0,
+        description="runaway if the adaptive dt falls below this times its recent median",
+    )
+    dt_window: int = Field(100, ge=2, description="steps of that running median")
 
 
 class Parameters(Section):

@@ -6,10 +6,10 @@ statistics), the outputs and the checkpoints.  Outputs land exactly on multiples
 of ``output_interval``: the step before an output time is shortened (never below
 about half a step) so that it is hit.
 
-Restart is exact: a checkpoint holds the whole state, and right after writing one
-the neighbour list and the pressure preconditioner are rebuilt from scratch, in
-the run that goes on as in a run resumed from that checkpoint, so both continue
-with bit-identical particles.
+Restart is exact: a checkpoint holds the whole state, the caches included (the
+positions the neighbour list was built from, the multigrid transfer operators), so a
+run resumed from it takes the same steps, to the bit, as the run that wrote it
+(:mod:`mpsflow.restart`).  The health checks are in :mod:`mpsflow.health`.
 """
 
 from __future__ import annotations
@@ -26,11 +26,12 @@ from typing import Protocol
 
 import numba
 import numpy as np
+from numba.core import event as numba_event
 
-from . import __version__, allocator
+from . import __version__, allocator, restart
 from .cases import CaseSetup
+from .health import Finding, HealthMonitor, SimulationError, WarningLog
 from .kernels.operators import lattice_reference
-from .kernels.stages import outside_box
 from .neighbors import NeighborList
 from .params import Parameters
 from .particles import Particles
@@ -92,10 +93,6 @@ class Recorder(Protocol):
     def finish(self, sim: Simulation) -> None: ...
 
 
-class SimulationError(RuntimeError):
-    """A run stopped by a health check; the message names the step, time and particle."""
-
-
 class RunInterrupted(RuntimeError):
     """SIGINT/SIGTERM: the current step was finished and a checkpoint written."""
 
@@ -114,6 +111,7 @@ class RunStatistics:
     rebuilds: int = 0
     lost: int = 0
     warnings: int = 0
+    compile_seconds: float = 0.0  # spent compiling kernels (not loading them from the cache)
 
     def add(self, info: StepInfo, seconds: float) -> None:
         self.steps += 1
@@ -128,7 +126,8 @@ class RunStatistics:
                 "iterations": np.asarray(self.iterations, dtype=np.int64),
                 "residuals": np.asarray(self.residuals, dtype=np.float64),
                 "dts": np.asarray(self.dts, dtype=np.float64), "rebuilds": self.rebuilds,
-                "lost": self.lost, "warnings": self.warnings}
+                "lost": self.lost, "warnings": self.warnings,
+                "compile_seconds": self.compile_seconds}
 
     def load_state_dict(self, d: dict) -> None:
         self.steps = int(d["steps"])
@@ -139,11 +138,10 @@ class RunStatistics:
         self.rebuilds = int(d["rebuilds"])
         self.lost = int(d["lost"])
         self.warnings = int(d["warnings"])
+        self.compile_seconds = float(d.get("compile_seconds", 0.0))
 
 
 StepCallback = Callable[["Simulation", StepInfo], None]
-
-_STATE_ARRAYS = ("eddy_viscosity", "sps_k")
 
 
 def _default_bounds(particles: Particles, d0: float) -> tuple[np.ndarray, np.ndarray]:
@@ -182,6 +180,17 @@ class Simulation:
 
             self.recorders += build_probe_recorders(params, self.model)
         self.bounds = setup.bounds or _default_bounds(particles, params.particle_distance)
+        self.lost = np.zeros(particles.n, dtype=np.bool_)  # fluid frozen outside the box
+        fluid = self.state.fluid
+        speeds = np.sqrt((particles.vel[fluid] ** 2).sum(axis=1)) if fluid.any() else [0.0]
+        self.health = HealthMonitor(
+            params.health, d0=params.particle_distance, fixed_dt=params.dt,
+            tolerance=params.solver.tolerance, bounds=self.bounds,
+            gravity=self.model.gravity, initial_speed=float(np.max(speeds)),
+            case_speed=setup.reference_speed, n_fluid=int(np.count_nonzero(fluid)))
+        self.log = WarningLog()
+        self._stable_dt: float | None = None
+        self._healthy: tuple[dict, dict] | None = None  # the state at the last output
         self._writer = None
         self._started = False
         self._stop_signal: int | None = None
@@ -211,11 +220,41 @@ class Simulation:
                                         write_vtu=self.params.output.vtu)
         return self._writer
 
+    def point_arrays(self) -> dict[str, np.ndarray]:
+        """The point arrays of an output (their names are part of the file format)."""
+        p = self.particles
+        s = self.state
+        arrays = {
+            "id": np.arange(p.n, dtype=np.int64),
+            "velocity": p.vel,
+            "pressure": p.pressure,
+            "number_density": p.number_density,
+            "kind": p.kind.astype(np.int32),
+            "tag": p.tag,
+            "free_surface": p.free_surface.astype(np.int8),
+            "lost": self.lost.astype(np.int8),
+        }
+        if self.params.turbulence == "sps":
+            arrays["eddy_viscosity"] = s.eddy_viscosity
+            arrays["sps_k"] = s.sps_k
+        return arrays
+
+    def output_field(self) -> dict:
+        """The field data of an output: time, step and case."""
+        return {"time": float(self.time), "step": int(self.state.step), "case": self.params.case}
+
     def write_output(self) -> None:
         writer = self._output_writer()
         if writer is not None:
-            writer.write(self)
+            writer.write(self.particles.pos, self.point_arrays(), self.output_field(),
+                         self.output_count)
         self.output_count += 1
+        self.log.new_interval()
+
+    def _keep_healthy(self) -> None:
+        """Keep the state of now (an output time, schedule updated) for a health stop."""
+        if self.out_dir is not None:
+            self._healthy = restart.snapshot(self)
 
     def summary(self) -> dict:
         s = self.stats
@@ -229,8 +268,9 @@ class Simulation:
             "wall_seconds": s.wall_seconds,
             "particles": n,
             "particles_by_kind": self.particles.counts(),
-            "lost_particles": s.lost,
+            "lost_particles": int(np.count_nonzero(self.lost)),
             "health_warnings": s.warnings,
+            "compile_seconds": s.compile_seconds,
             "us_per_particle_step": (1e6 * s.wall_seconds / (n * s.steps)) if s.steps else None,
             "solver_iterations_mean": float(it.mean()),
             "solver_iterations_max": int(it.max()),
@@ -246,126 +286,96 @@ class Simulation:
 
     # ----------------------------------------------------------------- checkpoints
     def checkpoint_data(self) -> tuple[dict, dict]:
-        """``(arrays, scalars)`` that restore this run exactly."""
-        arrays = {f"particles.{k}": v for k, v in self.particles.arrays().items()}
-        for name in _STATE_ARRAYS:
-            arrays[f"state.{name}"] = getattr(self.state, name)
-        scalars = {"time": self.state.time, "step": self.state.step,
-                   "output_count": self.output_count, "next_output": self.next_output,
-                   "next_checkpoint": -1.0 if self.next_checkpoint is None
-                   else self.next_checkpoint, "case": self.params.case}
-        for key, value in self.stats.state_dict().items():
-            (arrays if isinstance(value, np.ndarray) else scalars)[f"stats.{key}"] = value
-        for i, rec in enumerate(self.recorders):
-            for key, value in rec.state_dict().items():
-                target = arrays if isinstance(value, np.ndarray) else scalars
-                target[f"recorder{i}.{key}"] = value
-        return arrays, scalars
+        """``(arrays, scalars)`` that restore this run exactly (:mod:`mpsflow.restart`)."""
+        return restart.checkpoint_data(self)
 
-    def write_checkpoint(self) -> Path | None:
-        """Write a checkpoint (when there is an output folder) and restart the caches."""
-        path = None
-        if self.out_dir is not None:
-            from .io.checkpoint import checkpoint_path, prune_checkpoints, save_checkpoint
+    def write_checkpoint(self, data: tuple[dict, dict] | None = None) -> Path | None:
+        """Write a checkpoint of now (or of ``data``, a :func:`mpsflow.restart.snapshot`)
+        when there is an output folder; return its path."""
+        if self.out_dir is None:
+            return None
+        from .io.checkpoint import checkpoint_path, prune_checkpoints, save_checkpoint
 
-            arrays, scalars = self.checkpoint_data()
-            path = checkpoint_path(self.out_dir, self.state.step)
-            save_checkpoint(path, arrays, scalars, self.params.model_dump(mode="json"),
-                            __version__)
-            prune_checkpoints(self.out_dir, self.params.output.keep_checkpoints)
-        self.reset_caches()
+        arrays, scalars = self.checkpoint_data() if data is None else data
+        path = checkpoint_path(self.out_dir, int(scalars["step"]))
+        save_checkpoint(path, arrays, scalars, self.params.model_dump(mode="json"),
+                        __version__)
+        prune_checkpoints(self.out_dir, self.params.output.keep_checkpoints)
         return path
 
     def reset_caches(self) -> None:
-        """Forget what a restarted run cannot know: the neighbour list, the preconditioner."""
+        """Forget the neighbour list and the preconditioner (rebuilt at the next step)."""
         self.state.neighbors.reference = None
         self.state.solver = self._new_solver()
+        self.state.matrix_row_lengths = None
 
     def restore(self, arrays: dict, scalars: dict) -> None:
         """Load a state written by :meth:`checkpoint_data` into this simulation."""
-        parts = {k.split(".", 1)[1]: v for k, v in arrays.items() if k.startswith("particles.")}
-        restored = Particles.from_arrays(parts)
-        if restored.n != self.particles.n or not np.array_equal(restored.kind,
-                                                                 self.particles.kind):
-            raise ValueError("the checkpoint's particles do not match the case's geometry")
-        for name, value in restored.arrays().items():
-            getattr(self.particles, name)[...] = value
-        for name in _STATE_ARRAYS:
-            getattr(self.state, name)[...] = arrays[f"state.{name}"]
-        self.state.time = float(scalars["time"])
-        self.state.step = int(scalars["step"])
-        self.output_count = int(scalars["output_count"])
-        self.next_output = float(scalars["next_output"])
-        nc = float(scalars["next_checkpoint"])
-        self.next_checkpoint = None if nc < 0 else nc
-        merged = {**scalars, **arrays}
-        self.stats.load_state_dict({k[6:]: v for k, v in merged.items() if k.startswith("stats.")})
-        self._recorder_states = [
-            {k.split(".", 1)[1]: v for k, v in merged.items() if k.startswith(f"recorder{i}.")}
-            for i in range(len(self.recorders))
-        ]
-        self.reset_caches()
+        restart.restore(self, arrays, scalars)
 
     # ----------------------------------------------------------------- health
-    def _health(self, action: str, message: str) -> None:
-        text = f"step {self.state.step}, t = {self.time:.6g} s: {message}"
-        if action == "stop":
-            path = self.write_checkpoint()
-            where = f"; last state in {path}" if path is not None else ""
-            raise SimulationError(text + where)
+    def _where(self) -> str:
+        return f"step {self.state.step}, t = {self.time:.6g} s"
+
+    def _found(self, finding: Finding | None) -> None:
+        if finding is None:
+            return
+        if finding.action == "stop":
+            self._stop(finding.text)
         self.stats.warnings += 1
-        warnings.warn(text, RuntimeWarning, stacklevel=3)
+        self.log.warn(finding.kind, f"{self._where()}: {finding.text}", self.time)
+
+    def _stop(self, message: str) -> None:
+        """Stop the run: the checkpoint of the last healthy output, the state now as
+        ``failed_NNNNNN.vtu`` for diagnosis, and :class:`SimulationError`."""
+        text = f"{self._where()}: {message}"
+        if self.out_dir is not None:
+            healthy = self._healthy
+            path = self.write_checkpoint(healthy)
+            text += (f"; checkpoint of the last healthy output (t = "
+                     f"{float(healthy[1]['time']):.6g} s) in {path}" if healthy is not None
+                     else f"; checkpoint in {path}")
+            try:
+                failed = self._output_writer().write_failed(
+                    self.particles.pos, self.point_arrays(), self.output_field())
+                text += f"; the state at the stop in {failed}"
+            except OSError:
+                pass
+        self.log.flush()
+        raise SimulationError(text)
 
     def _failed_step(self, exc: Exception) -> None:
         """A stage raised: name the non-finite value behind it if there is one."""
         self.check_finite()
-        self._health("stop", f"step failed: {type(exc).__name__}: {exc}")
+        self._stop(f"step failed: {type(exc).__name__}: {exc}")
 
     def check_finite(self) -> None:
-        p = self.particles
-        for name, values in (("position", p.pos), ("velocity", p.vel),
-                             ("pressure", p.pressure)):
-            bad = ~np.isfinite(values)
-            if bad.any():
-                i = int(np.nonzero(bad.reshape(p.n, -1).any(axis=1))[0][0])
-                self._health(self.params.health.non_finite,
-                             f"non-finite {name} at particle {i} "
-                             f"(kind {int(p.kind[i])}, position {p.pos[i].tolist()})")
-                return
+        self._found(self.health.check_finite(self.particles))
 
     def check_health(self, info: StepInfo) -> None:
-        """Cheap checks after every step (see :class:`mpsflow.params.HealthParameters`)."""
-        h = self.params.health
+        """Cheap checks after every step (see :mod:`mpsflow.health`)."""
+        h = self.health
         p = self.particles
+        fluid = self.state.fluid
         self.check_finite()
-        lo, hi = self.bounds
-        n_out, i = outside_box(p.pos, self.state.fluid, np.asarray(lo, np.float64),
-                               np.asarray(hi, np.float64))
-        if n_out > self.stats.lost:
-            self.stats.lost = n_out
-            self._health(h.out_of_bounds, f"{n_out} fluid particle(s) outside the domain box "
-                         f"{lo.tolist()}..{hi.tolist()}, e.g. particle {i} at "
-                         f"{p.pos[i].tolist()}")
-        if self.params.dt is not None:
-            f = self.state.fluid
-            speed = np.sqrt((p.vel[f] ** 2).sum(axis=1)) if f.any() else np.zeros(1)
-            k = int(np.argmax(speed))
-            courant = float(speed[k]) * info.dt / self.model.d0
-            if courant > h.courant_limit:
-                i = int(np.nonzero(f)[0][k])
-                self._health(h.courant, f"Courant number {courant:.3g} above "
-                             f"{h.courant_limit:g} (step {info.dt:g} s, fixed dt = "
-                             f"{self.params.dt:g} s; "
-                             f"particle {i} at {p.pos[i].tolist()}, speed {speed[k]:.3g} m/s)")
-        if not info.solve.converged:
-            self._health(h.solver, f"pressure solve not converged in "
-                         f"{info.solve.iterations} iterations (relative residual "
-                         f"{info.solve.residual:.2e}, tolerance {self.params.solver.tolerance:g})")
+        found = h.check_bounds(p, fluid, self.lost)
+        self.stats.lost = int(np.count_nonzero(self.lost))
+        self._found(found)
+        self._found(h.check_courant(p, fluid, info.dt))
+        self._found(h.check_solver(info.solve, self.params.solver.max_iterations))
+        for wall in self.model.moving_walls:
+            h.drive(float(np.linalg.norm(wall.velocity_at(self.time, self.model.dim))))
+        for zone in self.model.velocity_zones:
+            h.drive(float(np.linalg.norm(zone.velocity(self.time))))
+        self._found(h.check_runaway(p, fluid, self._stable_dt))
 
     # ----------------------------------------------------------------- loop
     def next_dt(self, t_target: float) -> float:
         p = self.params
-        dt = p.dt if p.dt is not None else stable_dt(self.model, self.state, p.cfl, p.dt_max)
+        if p.dt is None:
+            dt = self._stable_dt = stable_dt(self.model, self.state, p.cfl, p.dt_max)
+        else:
+            dt = p.dt
         remaining = t_target - self.state.time
         if remaining <= dt * (1 + 1e-9):
             return remaining
@@ -379,11 +389,17 @@ class Simulation:
                              f"current time {self.state.time:.6g} s")
         dt = self.next_dt(t_target)
         t0 = _time.perf_counter()
-        try:
-            info = step(self.model, self.state, dt)
-        except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
-            self._failed_step(exc)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                info = step(self.model, self.state, dt)
+            except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+                self._failed_step(exc)
         self.stats.add(info, _time.perf_counter() - t0)
+        for w in caught:  # floating-point trouble inside a stage, said once per output
+            self.stats.warnings += 1
+            self.log.warn(f"step-{w.category.__name__}", f"{self._where()}: "
+                          f"{w.category.__name__} in the step: {w.message}", self.time)
         if abs(self.state.time - t_target) <= 1e-9 * max(1.0, abs(t_target)):
             self.state.time = t_target
         self.check_health(info)
@@ -438,20 +454,30 @@ class Simulation:
             self.write_output()
             self.next_output = self._following(p.output_interval)
             self.write_checkpoint()  # every run can be resumed, even one killed at once
-        with self._signals():
+        if self._healthy is None:
+            self._keep_healthy()
+
+        def compiled(seconds: float) -> None:
+            self.stats.compile_seconds += seconds
+
+        with self._signals(), numba_event.install_timer("numba:compile", compiled):
             while self.state.time < end - eps:
                 self.advance(min(self.next_output, p.end_time,
                                  self.next_checkpoint or math.inf))
-                if self.state.time >= self.next_output - eps:
+                output_due = self.state.time >= self.next_output - eps
+                if output_due:
                     self.write_output()
                     self.next_output = self._following(p.output_interval)
                 if self._checkpoint_due():
                     self.next_checkpoint = self._following(p.output.checkpoint_interval)
                     self.write_checkpoint()
+                if output_due:
+                    self._keep_healthy()
                 if self._stop_signal is not None:
                     self._interrupted()
         if self.state.time >= p.end_time - eps:
             self.finish()
+        self.log.flush()
         return self.summary()
 
     def finish(self) -> None:
@@ -461,12 +487,13 @@ class Simulation:
         for rec in self.recorders:
             rec.finish(self)
         if self._writer is not None:
-            self._writer.finish(self)
+            self._writer.finish(self.summary())
 
     # ----------------------------------------------------------------- signals
     def _interrupted(self) -> None:
         signum = self._stop_signal
         self._stop_signal = None
+        self.log.flush()
         path = self.write_checkpoint()
         name = signal.Signals(signum).name
         text = f"{name} at step {self.state.step}, t = {self.time:.6g} s"
@@ -500,15 +527,19 @@ class Simulation:
         return _Handlers()
 
 
-def resume(folder: Path | str) -> Simulation:
+def resume(folder: Path | str, end_time: float | None = None) -> Simulation:
     """A :class:`Simulation` continuing the run in ``folder`` from its latest checkpoint.
 
+    With ``end_time`` after the case's end the run is extended: the new end is taken
+    into the parameters (and so into ``parameters.json`` and later checkpoints).
     Refuses (``ValueError`` with a one-line reason) a folder without a checkpoint, a
-    checkpoint of another format or mpsflow version, or one whose case no longer
-    builds the same particles.
+    checkpoint of another format or mpsflow version, one whose case no longer builds
+    the same particles, and an ``end_time`` before the checkpoint's time.
     """
     from .cases import get_case
     from .io.checkpoint import latest_checkpoint, load_checkpoint
+    from .io.vtk import PvdSeries
+    from .params import ParameterError, describe_validation_error
 
     folder = Path(folder)
     if not folder.is_dir():
@@ -530,14 +561,31 @@ def resume(folder: Path | str) -> Simulation:
         case = get_case(str(name))
     except KeyError as exc:
         raise ValueError(f"cannot resume from {path}: {exc.args[0]}") from None
-    params = case.parameters.model_validate(ck.parameters)
+    stored = dict(ck.parameters)
+    t_ck = float(ck.scalars["time"])
+    extended = False
+    if end_time is not None:
+        if end_time < t_ck - 1e-9 * max(1.0, t_ck):
+            raise ValueError(f"cannot resume from {path} to --end-time {end_time:g} s: the "
+                             f"checkpoint is at t = {t_ck:.6g} s; give a later end time")
+        if end_time > float(stored["end_time"]):
+            stored["end_time"] = float(end_time)
+            extended = True
+    from pydantic import ValidationError
+
+    try:
+        params = case.parameters.model_validate(stored)
+    except ValidationError as exc:
+        raise ParameterError(f"cannot resume from {path}: "
+                             f"{describe_validation_error(exc)}") from None
     sim = Simulation(params, case.build(params), folder)
     try:
         sim.restore(ck.arrays, ck.scalars)
     except (KeyError, ValueError) as exc:
         raise ValueError(f"cannot resume from {path}: incompatible checkpoint ({exc})") from None
-    from .io.vtk import PvdSeries
-
+    if extended:  # the schedule was cut at the old end
+        sim.next_output = sim._following(params.output_interval)
+        sim.next_checkpoint = sim._following(params.output.checkpoint_interval)
     writer = sim._output_writer()
     try:
         writer.series = PvdSeries.load(folder, writer.name)

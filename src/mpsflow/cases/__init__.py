@@ -22,6 +22,9 @@ class CaseSetup:
     period: np.ndarray | None = None  # per-dimension periodic length, 0 = not periodic
     lower: np.ndarray | None = None  # start of the periodic box
     bounds: tuple[np.ndarray, np.ndarray] | None = None  # particles outside are lost
+    # the fastest flow the case can make without a numerical fault (m/s; default from
+    # gravity and the box, see mpsflow.health.HealthMonitor)
+    reference_speed: float | None = None
     notes: dict = field(default_factory=dict)  # case facts for the summary
     recorders: list = field(default_factory=list)  # see simulation.Recorder
 

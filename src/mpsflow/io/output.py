@@ -14,36 +14,19 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .atomic import atomic_write_text
 from .vtk import PvdSeries, write_vtu
 
-if TYPE_CHECKING:  # pragma: no cover
-    from ..simulation import Simulation
-
-
-def point_arrays(sim: Simulation) -> dict[str, np.ndarray]:
-    """The point arrays of one output (names are part of the file format)."""
-    p = sim.particles
-    s = sim.state
-    arrays = {
-        "velocity": p.vel,
-        "pressure": p.pressure,
-        "number_density": p.number_density,
-        "kind": p.kind.astype(np.int32),
-        "tag": p.tag,
-        "free_surface": p.free_surface.astype(np.int8),
-    }
-    if sim.params.turbulence == "sps":
-        arrays["eddy_viscosity"] = s.eddy_viscosity
-        arrays["sps_k"] = s.sps_k
-    return arrays
-
 
 class OutputWriter:
+    """Writes one run's folder.  It knows particles and named fields, not the solver:
+    ``write(pos, arrays, field)`` takes the positions ``(N, dim)``, the point arrays
+    (name -> ``(N,)`` or ``(N, dim)``) and the field data of one output time (``time``,
+    ``step`` and whatever else describes it)."""
+
     def __init__(
         self, folder: Path, provenance: dict, write_vtu: bool = True, name: str = "particles"
     ):
@@ -53,24 +36,30 @@ class OutputWriter:
         self.write_vtu = write_vtu
         self.name = name
         self.series = PvdSeries(self.folder, name)
+        self.count = 0
         atomic_write_text(
             self.folder / "parameters.json", json.dumps(provenance, indent=2, sort_keys=True)
         )
 
-    def write(self, sim: Simulation) -> None:
+    def _field(self, field: dict) -> dict:
+        return {**field, "mpsflow_version": self.provenance["mpsflow_version"]}
+
+    def write(self, pos: np.ndarray, arrays: dict[str, np.ndarray], field: dict,
+              index: int) -> None:
+        """Output number ``index`` at ``field["time"]``: a VTU and its PVD entry."""
         if not self.write_vtu:
             return
-        fname = f"{self.name}_{sim.output_count:06d}.vtu"
-        field = {
-            "time": float(sim.time),
-            "step": int(sim.state.step),
-            "mpsflow_version": self.provenance["mpsflow_version"],
-            "case": sim.params.case,
-        }
-        write_vtu(self.folder / fname, sim.particles.pos, point_arrays(sim), field)
-        self.series.add(float(sim.time), fname)
+        fname = f"{self.name}_{index:06d}.vtu"
+        write_vtu(self.folder / fname, pos, arrays, self._field(field))
+        self.series.add(float(field["time"]), fname)
 
-    def finish(self, sim: Simulation) -> None:
-        atomic_write_text(
-            self.folder / "summary.json", json.dumps(sim.summary(), indent=2, sort_keys=True)
-        )
+    def write_failed(self, pos: np.ndarray, arrays: dict[str, np.ndarray],
+                     field: dict) -> Path:
+        """The state at a health stop, ``failed_NNNNNN.vtu`` (step), outside the PVD."""
+        path = self.folder / f"failed_{int(field['step']):06d}.vtu"
+        write_vtu(path, pos, arrays, self._field(field))
+        return path
+
+    def finish(self, summary: dict) -> None:
+        atomic_write_text(self.folder / "summary.json",
+                          json.dumps(summary, indent=2, sort_keys=True))

@@ -211,6 +211,37 @@ class CompiledAMG(CompiledCG):
         return (h is None or h.shape != A.shape or self._age >= self.reuse_steps
                 or self._lost >= self.rebuild_iterations)
 
+    def state_dict(self) -> dict:
+        """The set-up in use and its age: what makes the next solves the same to the bit
+        after a restart (:meth:`load_state_dict`)."""
+        h = self.hierarchy
+        if h is None:
+            return {}
+        d = {"rows": int(h.shape[0]), "levels": len(h.transfer), "setups": self.setups,
+             "age": self._age, "lost": self._lost,
+             "fewest": -1 if self._fewest is None else self._fewest}
+        for lv, (P, _) in enumerate(h.transfer):
+            d.update({f"P{lv}.data": P.data, f"P{lv}.indices": P.indices,
+                      f"P{lv}.indptr": P.indptr, f"P{lv}.columns": int(P.shape[1])})
+        return d
+
+    def load_state_dict(self, d: dict) -> None:
+        if "rows" not in d:
+            return
+        n = int(d["rows"])
+        prolongators = []
+        for lv in range(int(d["levels"])):
+            rows = n if lv == 0 else prolongators[-1].shape[1]
+            prolongators.append(sp.csr_matrix(
+                (np.array(d[f"P{lv}.data"]), np.array(d[f"P{lv}.indices"]),
+                 np.array(d[f"P{lv}.indptr"])), shape=(rows, int(d[f"P{lv}.columns"]))))
+        self.hierarchy = Hierarchy.from_prolongators(prolongators, (n, n))
+        self.setups = int(d["setups"])
+        self._age = int(d["age"])
+        self._lost = int(d["lost"])
+        fewest = int(d["fewest"])
+        self._fewest = None if fewest < 0 else fewest
+
     def _build(self, A) -> None:
         self.hierarchy = None  # free the old one before the set-up's peak
         self.hierarchy = Hierarchy(A, self.max_coarse)

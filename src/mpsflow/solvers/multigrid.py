@@ -664,9 +664,27 @@ class Hierarchy:
     :meth:`refresh`.  ``levels`` is the number of levels."""
 
     def __init__(self, A: sp.csr_matrix, max_coarse: int = 100, theta: float = 0.01):
-        self.transfer = aggregation_setup(A, theta, max_coarse)
-        self.shape = A.shape
-        sizes = [A.shape[0]] + [P.shape[1] for P, _ in self.transfer]
+        self._init(aggregation_setup(A, theta, max_coarse), A.shape)
+
+    @classmethod
+    def from_prolongators(cls, prolongators: list[sp.csr_matrix], shape) -> Hierarchy:
+        """The hierarchy of an earlier set-up from its prolongators ``P_0, P_1, ...``
+        (``R = P^T`` formed as the set-up forms it)."""
+        h = cls.__new__(cls)
+        transfer = []
+        for P in prolongators:
+            P = sp.csr_matrix(P)
+            P.sort_indices()
+            R = sp.csr_matrix(P.T)
+            R.sort_indices()
+            transfer.append((P, R))
+        h._init(transfer, tuple(shape))
+        return h
+
+    def _init(self, transfer, shape) -> None:
+        self.transfer = transfer
+        self.shape = shape
+        sizes = [shape[0]] + [P.shape[1] for P, _ in self.transfer]
         self.scratch = List([np.zeros((4, n)) for n in sizes])
         self.marks = List([np.zeros((2, n), np.int64) for n in sizes])
         self.levels = len(sizes)
