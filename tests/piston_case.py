@@ -58,4 +58,4 @@ def registered():
     try:
         yield CASE
     finally:
-        cases._REGISTRY.pop(CASE.name, None)
+        cases.base.REGISTRY.pop(CASE.name, None)

@@ -6,8 +6,8 @@ import json
 import numpy as np
 import pytest
 
-from mpsflow.analysis.jet_stats import read_table
 from mpsflow.cases import get_case, jet
+from mpsflow.cases.jet.statistics import read_table
 from mpsflow.config import load_case
 from mpsflow.particles import DUMMY, FLUID, WALL
 from mpsflow.simulation import Simulation
@@ -149,7 +149,7 @@ def _steps(out):
 
 
 def test_report_writes_figures_and_metrics(reduced_run, tmp_path):
-    from mpsflow import report
+    from mpsflow.cases.jet import report
 
     out, p, _ = reduced_run
     parser = argparse.ArgumentParser()
@@ -170,7 +170,7 @@ def test_report_writes_figures_and_metrics(reduced_run, tmp_path):
 
 
 def test_report_rejects_a_folder_that_is_not_jet_output(tmp_path, capsys):
-    from mpsflow import report
+    from mpsflow.cases.jet import report
 
     parser = argparse.ArgumentParser()
     report.add_arguments(parser)

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from mpsflow.analysis import jet as ja
-from mpsflow.analysis.jet_sampling import EulerianGrid, particle_volume
+from mpsflow.cases.jet import analysis as ja
+from mpsflow.cases.jet.recorder import EulerianGrid, particle_volume
 
 
 @pytest.mark.parametrize("offset", [0.0, 0.003, -0.0047])

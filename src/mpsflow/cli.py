@@ -117,7 +117,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 # commands implemented in their own modules: (name, module, one-line summary)
 TOOL_COMMANDS = (
-    ("report", "report", "figures and metrics.json from a finished jet run"),
+    ("report", "cases.jet.report", "figures and metrics.json from a finished jet run"),
     ("plot", "plots", "snapshots, probe time series and an animation of a run"),
     ("bench", "bench", "benchmarks: microseconds per particle-step, stages, memory"),
 )

@@ -1,1 +1,1 @@
-"""Analysis of runs: analytic reference solutions, Eulerian sampling and profiles."""
+"""Analysis of runs: analytic reference solutions, surge front, still water, channel profiles."""

@@ -2,44 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass, field
+from .base import REGISTRY, CaseDefinition, CaseSetup, register
 
-import numpy as np
-
-from ..params import Parameters
-from ..particles import Particles
-from ..physics.walls import MovingWall, VelocityZone
-
-
-@dataclass
-class CaseSetup:
-    """What a case builds from its parameters: the particles and their driving."""
-
-    particles: Particles
-    moving_walls: list[MovingWall] = field(default_factory=list)
-    velocity_zones: list[VelocityZone] = field(default_factory=list)
-    period: np.ndarray | None = None  # per-dimension periodic length, 0 = not periodic
-    lower: np.ndarray | None = None  # start of the periodic box
-    bounds: tuple[np.ndarray, np.ndarray] | None = None  # particles outside are lost
-    notes: dict = field(default_factory=dict)  # case facts for the summary
-    recorders: list = field(default_factory=list)  # see simulation.Recorder
-
-
-@dataclass(frozen=True)
-class CaseDefinition:
-    name: str
-    summary: str
-    parameters: type[Parameters]
-    build: Callable[[Parameters], CaseSetup]
-
-
-_REGISTRY: dict[str, CaseDefinition] = {}
-
-
-def register(case: CaseDefinition) -> CaseDefinition:
-    _REGISTRY[case.name] = case
-    return case
+__all__ = ["CaseDefinition", "CaseSetup", "all_cases", "get_case", "register"]
 
 
 def _load_builtin() -> None:
@@ -49,12 +14,12 @@ def _load_builtin() -> None:
 def get_case(name: str) -> CaseDefinition:
     _load_builtin()
     try:
-        return _REGISTRY[name]
+        return REGISTRY[name]
     except KeyError:
-        known = ", ".join(sorted(_REGISTRY))
+        known = ", ".join(sorted(REGISTRY))
         raise KeyError(f"unknown case '{name}' (built-in cases: {known})") from None
 
 
 def all_cases() -> list[CaseDefinition]:
     _load_builtin()
-    return [_REGISTRY[k] for k in sorted(_REGISTRY)]
+    return [REGISTRY[k] for k in sorted(REGISTRY)]

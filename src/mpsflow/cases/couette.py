@@ -29,7 +29,7 @@ from ..geometry import dummy_layers_for, fill_box, fluid_block
 from ..params import Parameters, Section, SolverParameters
 from ..particles import DUMMY, NO_GROUP, WALL, Particles
 from ..physics.walls import MovingWall
-from . import CaseDefinition, CaseSetup, register
+from .base import CaseDefinition, CaseSetup, register
 
 MOVING_WALL_GROUP = 1
 

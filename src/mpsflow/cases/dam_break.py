@@ -17,7 +17,7 @@ from pydantic import Field
 from ..geometry import dummy_layers_for, fluid_block, tank
 from ..params import Parameters, Section
 from ..particles import Particles
-from . import CaseDefinition, CaseSetup, register
+from .base import CaseDefinition, CaseSetup, register
 
 G = 9.81
 L_KO = 0.146

@@ -17,7 +17,7 @@ from ..geometry import dummy_layers_for, fluid_block, tank
 from ..params import Section
 from ..particles import Particles
 from ..physics.free_surface import StillWaterParameters
-from . import CaseDefinition, CaseSetup, register
+from .base import CaseDefinition, CaseSetup, register
 
 
 class HydrostaticGeometry(Section):

@@ -22,7 +22,7 @@ from ..geometry import dummy_layers_for, fluid_block, tank
 from ..params import Parameters, ProbeSpec, Section
 from ..particles import Particles
 from ..probes import Comparison, register_comparisons
-from . import CaseDefinition, CaseSetup, register
+from .base import CaseDefinition, CaseSetup, register
 
 G = 9.81
 H = 0.3

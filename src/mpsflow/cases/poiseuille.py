@@ -14,7 +14,7 @@ from __future__ import annotations
 from pydantic import Field, model_validator
 
 from ..particles import NO_GROUP
-from . import CaseDefinition, CaseSetup, register
+from .base import CaseDefinition, CaseSetup, register
 from .couette import (
     ChannelGeometry,
     ChannelParameters,

@@ -27,8 +27,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..particles import FLUID, Particles
-from .walls import VelocityZone
+from ...particles import FLUID, Particles
+from ...physics.walls import VelocityZone
 
 
 @dataclass

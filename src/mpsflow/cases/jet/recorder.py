@@ -26,7 +26,7 @@ adds one to its set-up, so every run of the case writes, in its output folder:
     box ``|x - x_p| <= w``, ``|y - y_n| <= w`` on the nozzle axis (``NaN`` when empty).
 ``jet_grid.csv``, ``jet_blocks.csv``, ``jet_statistics.json`` (when the window closes, and
     the statistics so far at the end of each block, ``complete = false``)
-    see :mod:`mpsflow.analysis.jet_stats`.
+    see :mod:`mpsflow.cases.jet.statistics`.
 
 The Eulerian grid has bins of width ``w`` (``jet.bin_width``, default ``d0``): columns
 centred on ``x = k w`` from the exit (so stations that are multiples of ``w`` are column
@@ -44,8 +44,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io.csvfile import CsvWriter
-from ..particles import FLUID
+from ...io.csvfile import CsvWriter
+from ...particles import FLUID
+from .parameters import FAR_WALL_GROUP, PISTON_GROUP, jet_velocity
 
 QUANTITIES = ("weight", "u", "v", "uu", "vv", "uv", "k", "tag")
 
@@ -127,7 +128,7 @@ class JetRecorder:
     # ------------------------------------------------------------ recorder protocol
     def start(self, sim, folder: Path | None) -> None:
         self.folder = None if folder is None else Path(folder)
-        from .jet_stats import bookkeeping_columns, probe_columns
+        from .statistics import bookkeeping_columns, probe_columns
 
         if self.folder is None:
             return
@@ -196,8 +197,6 @@ class JetRecorder:
         self.sampled_time += weight
 
     def _wall_surfaces(self, p) -> tuple[float, float]:
-        from ..cases.jet import FAR_WALL_GROUP, PISTON_GROUP
-
         if self._groups is None:
             self._groups = (np.nonzero(p.group == PISTON_GROUP)[0],
                             np.nonzero(p.group == FAR_WALL_GROUP)[0])
@@ -206,8 +205,6 @@ class JetRecorder:
                 float(p.pos[far, 0].min()) - 0.5 * self.d0)
 
     def bookkeeping(self, sim) -> list:
-        from ..cases.jet import jet_velocity
-
         g = self.geometry
         p = sim.particles
         x_p, x_f = self._wall_surfaces(p)
@@ -265,7 +262,7 @@ class JetRecorder:
     def write_statistics(self, final: bool = True) -> dict:
         """Write the grid, block and summary files (if there is a folder); return the
         summary.  ``final = False``: the statistics so far (written at each block end)."""
-        from .jet_stats import summarize, write_files
+        from .statistics import summarize, write_files
 
         summary = summarize(self.grid, self.params, self.samples, self.sampled_time)
         summary["complete"] = bool(final)

@@ -1,7 +1,7 @@
 """``mpsflow report DIR``: figures and ``metrics.json`` from the files of a finished jet run.
 
 Reads only the output folder (``parameters.json``, the ``.pvd``/``.vtu`` snapshots and the
-files of :class:`~mpsflow.analysis.jet_sampling.JetRecorder`) and writes into
+files of :class:`~mpsflow.cases.jet.recorder.JetRecorder`) and writes into
 ``DIR/report`` (or ``--out``):
 
 - ``snapshots.png``: fluid from the pipe and from the tank in two colours, walls grey, mean
@@ -30,9 +30,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .analysis import jet as ja
-from .analysis.jet_stats import jet_numbers, read_table
-from .io.reader import OutputFolderError, read_series, read_vtu
+from ...io.reader import OutputFolderError, read_series, read_vtu
+from . import analysis as ja
+from .statistics import jet_numbers, read_table
 
 PROG = "mpsflow report"
 JET_CASES = ("jet", "jet-long")
@@ -76,7 +76,7 @@ def load_run(folder: Path):
     if missing:
         raise OutputFolderError(f"{folder}: no {missing[0]} (has the jet run reached the end"
                                 " of its averaging window?)")
-    from .cases import get_case
+    from .. import get_case
 
     try:
         params = get_case(name).parameters.model_validate(tree)
@@ -255,8 +255,8 @@ def _view(params) -> tuple[np.ndarray, np.ndarray]:
 
 def build_report(folder: Path, out: Path, times, animation: bool, spectrum_start: float,
                  dpi: int = 110) -> dict:
-    from . import report_plots as rp
-    from .data import load_reference
+    from ...data import load_reference
+    from . import plots as rp
 
     params, series, stats = load_run(folder)
     j = params.jet
@@ -337,7 +337,7 @@ def build_report(folder: Path, out: Path, times, animation: bool, spectrum_start
                      [(t, (lambda p=p: frame(p))) for t, p in series[::step]], view, d0, j.U0)
         written.append("animation.gif")
     metrics["figures"] = written
-    from .io.atomic import atomic_write_json
+    from ...io.atomic import atomic_write_json
 
     atomic_write_json(out / "metrics.json", _clean(metrics))
     return metrics

@@ -1,4 +1,4 @@
-"""Figures of the jet report (see :mod:`mpsflow.report`): matplotlib, Agg backend, PNG.
+"""Figures of the jet report (see :mod:`mpsflow.cases.jet.report`): matplotlib, Agg backend, PNG.
 
 Every function takes plain arrays and dicts (read from the run's files) and a path.
 Lengths on axes are in cm or in units of ``b0``; velocities in units of ``U0``.

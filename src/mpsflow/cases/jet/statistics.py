@@ -28,8 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io.atomic import atomic_write_text
-from . import jet as ja
+from ...io.atomic import atomic_write_text
+from . import analysis as ja
 
 PROFILE_COLUMNS = ("station", "x_over_b0", "y_m", "y_over_b0", "u_U0", "v_U0", "urms_U0",
                    "vrms_U0", "sps_intensity", "tag", "weight_s")
@@ -67,7 +67,7 @@ def _scalar(v) -> float | None:
 
 
 def centreline_of(grid, params, blocks: slice | None = None) -> dict[str, np.ndarray]:
-    """:func:`mpsflow.analysis.jet.centreline` of the mean ``u`` grid, dimensionless."""
+    """:func:`mpsflow.cases.jet.analysis.centreline` of the mean ``u`` grid, dimensionless."""
     j = params.jet
     line = ja.centreline(grid.x, grid.y, grid.means(blocks)["u"])
     return {"x_over_b0": line["x"] / j.b0, "u_m_U0": line["u_m"] / j.U0,
