@@ -1,14 +1,8 @@
 """mpsflow: Moving Particle Semi-implicit solver with a sub-particle-scale turbulence model."""
 
-from importlib.metadata import PackageNotFoundError, version
-
-try:
-    __version__ = version("mpsflow")
-except PackageNotFoundError:  # running from a source tree without installation
-    __version__ = "0.0.0+unknown"
-
 # compiled kernels cached by numba must match the sources (see mpsflow.kernel_cache)
-from . import kernel_cache  # noqa: E402
+from . import kernel_cache
+from ._version import __version__
 
 kernel_cache.check()
 

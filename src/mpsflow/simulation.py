@@ -27,7 +27,8 @@ from typing import Protocol
 import numba
 import numpy as np
 
-from . import __version__, allocator
+from . import allocator
+from ._version import __version__
 from .cases import CaseSetup
 from .kernels.operators import lattice_reference
 from .kernels.stages import outside_box

@@ -31,19 +31,37 @@ class CaseSetup:
 
 
 @dataclass(frozen=True)
+class Comparison:
+    """How a probe column is plotted against reference data (``mpsflow.data`` names).
+
+    The probe's time (s) is multiplied by ``time_scale`` and its ``column`` by
+    ``value_scale`` to match the reference's normalisation; NaN samples become
+    ``fill_nan`` when given (a dry gauge reads 0).
+    """
+
+    column: str
+    references: tuple[str, ...]
+    time_scale: float
+    value_scale: float
+    time_label: str
+    value_label: str
+    fill_nan: float | None = None
+
+
+@dataclass(frozen=True)
 class CaseDefinition:
     """A case: its name, one-line summary, parameter model and geometry builder.
 
     ``comparisons``: ``comparisons(parameters_dict) -> {probe name: Comparison}``, how the
-    probes of a run are compared with reference data (:class:`mpsflow.probes.Comparison`);
-    ``None`` when the case has nothing to compare with.
+    probes of a run (its ``parameters.json``) are compared with reference data; ``None``
+    when the case has nothing to compare with.
     """
 
     name: str
     summary: str
     parameters: type[Parameters]
     build: Callable[[Parameters], CaseSetup]
-    comparisons: Callable[[dict], dict] | None = None
+    comparisons: Callable[[dict], dict[str, Comparison]] | None = None
 
 
 REGISTRY: dict[str, CaseDefinition] = {}

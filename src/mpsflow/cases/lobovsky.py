@@ -21,8 +21,7 @@ from pydantic import Field
 from ..geometry import dummy_layers_for, fluid_block, tank
 from ..params import Parameters, ProbeSpec, Section
 from ..particles import Particles
-from ..probes import Comparison, register_comparisons
-from .base import CaseDefinition, CaseSetup, register
+from .base import CaseDefinition, CaseSetup, Comparison, register
 
 G = 9.81
 H = 0.3
@@ -151,5 +150,5 @@ CASE = register(CaseDefinition(
             "until t (g/H)^1/2 = 7",
     parameters=LobovskyParameters,
     build=build,
+    comparisons=comparisons,
 ))
-register_comparisons(CASE.name, comparisons)

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -22,10 +22,28 @@ from .atomic import atomic_write_text
 from .vtk import PvdSeries, write_vtu
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..simulation import Simulation
+    from ..params import Parameters
+    from ..particles import Particles
+    from ..step import State
 
 
-def point_arrays(sim: Simulation) -> dict[str, np.ndarray]:
+class Run(Protocol):
+    """What the writer reads from a run (a :class:`mpsflow.simulation.Simulation`)."""
+
+    params: Parameters
+    state: State
+    output_count: int
+
+    @property
+    def particles(self) -> Particles: ...
+
+    @property
+    def time(self) -> float: ...
+
+    def summary(self) -> dict: ...
+
+
+def point_arrays(sim: Run) -> dict[str, np.ndarray]:
     """The point arrays of one output (names are part of the file format)."""
     p = sim.particles
     s = sim.state
@@ -57,7 +75,7 @@ class OutputWriter:
             self.folder / "parameters.json", json.dumps(provenance, indent=2, sort_keys=True)
         )
 
-    def write(self, sim: Simulation) -> None:
+    def write(self, sim: Run) -> None:
         if not self.write_vtu:
             return
         fname = f"{self.name}_{sim.output_count:06d}.vtu"
@@ -70,7 +88,7 @@ class OutputWriter:
         write_vtu(self.folder / fname, sim.particles.pos, point_arrays(sim), field)
         self.series.add(float(sim.time), fname)
 
-    def finish(self, sim: Simulation) -> None:
+    def finish(self, sim: Run) -> None:
         atomic_write_text(
             self.folder / "summary.json", json.dumps(sim.summary(), indent=2, sort_keys=True)
         )

@@ -1,39 +1,7 @@
-"""Probes: point, line and free-surface gauges sampled during a run, written as CSV.
+"""Probe recorders: point, line and gauge samples taken during a run, written as CSV.
 
-Every probe of ``Parameters.probes`` becomes a recorder (see
-:class:`mpsflow.simulation.Recorder`) that writes ``DIR/probes/<name>.csv``: ``#``
-lines (mpsflow version, case, the probe specification as JSON, method, units), one
-row of column names with their units, one row per sample.  Load one with
-``pandas.read_csv(path, comment="#")`` or :func:`read_probe`.
-
-**Point values** are Shepard averages with the MPS weight ``w(r) = re/r - 1`` over
-the fluid particles closer than ``re = re_number_density * d0`` to the point,
-``f(x) = sum_j w_j f_j / sum_j w_j``; no fluid particle there gives NaN.  A point
-on a wall (within ``0.75 d0`` of a wall particle of the wall's surface layer, the
-first layer solved for pressure) is a wall sensor, as pressure sensors are in
-experiments: its pressure averages the fluid particles *and* those surface-layer
-wall particles, which carry pressure in MPS and sit ``d0/2`` behind the wall as
-the nearest fluid sits ``d0/2`` in front of it.  A dry wall sensor therefore reads
-0 Pa (dry wall particles are free-surface particles with ``p = 0``), not NaN.
-
-**Line probes** sample ``points`` equally spaced points from ``start`` to ``end``
-the same way; their CSV is long format, one row per time and point
-(``time_s, point, s_m, x_m, y_m, ...``), e.g. ``df.pivot(index="time_s",
-columns="s_m", values="u_m_s")`` for a profile table.
-
-**Gauges** give the free-surface elevation at ``x``: the top (centre + ``d0/2``) of
-the highest fluid particle within ``|x_j - x| <= d0`` that has at least
-:data:`SUPPORT_FRACTION` of the fluid neighbours of a lattice particle within
-``2.1 d0``.  Lone splashed particles and drops of a few particles have fewer and
-are skipped; a film of one particle layer is skipped too, so the resolution is
-about ``d0``.  NaN when no supported particle is in the band.  The vertical is the
-last coordinate; in 3D the band spans the whole tank width.
-
-Sampling interval (``ProbeSpec.interval``): default ``min(output_interval, 1 ms)``
-for points and gauges (impact pressures need about 1 ms or finer) and
-``output_interval`` for lines.  A sample is taken after the first step that
-reaches each multiple of the interval (counted from ``start_time``), at that
-step's time; the first sample follows the first step.
+The methods, the file format and the sampling intervals are described in
+:mod:`mpsflow.probes`.
 """
 
 from __future__ import annotations
@@ -45,14 +13,14 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from . import __version__
-from .io.csvfile import CsvWriter
-from .particles import FLUID
-from .sampling import SUPPORT_RADIUS, WallSurface, lattice_count, pairs_within, shepard
+from .._version import __version__
+from ..io.csvfile import CsvWriter
+from ..particles import FLUID
+from ..sampling import SUPPORT_RADIUS, WallSurface, lattice_count, pairs_within, shepard
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .params import Parameters, ProbeSpec
-    from .step import Model
+    from ..params import Parameters, ProbeSpec
+    from ..step import Model
 
 DEFAULT_INTERVAL = 1.0e-3  # s, points and gauges
 SUPPORT_FRACTION = 0.4  # of the lattice neighbour count within SUPPORT_RADIUS
@@ -298,83 +266,3 @@ def build_probe_recorders(params: Parameters, model: Model) -> list[ProbeRecorde
                              f"{params.dim}D run")
         recorders.append(PointRecorder(**common, points=pts, surface=surface))
     return recorders
-
-
-# ------------------------------------------------------------------ reading
-
-
-@dataclass
-class ProbeData:
-    """A probe CSV read back: its ``#`` lines, specification and columns."""
-
-    name: str
-    header: list[str]
-    spec: dict
-    columns: dict[str, np.ndarray]
-
-    @property
-    def type(self) -> str:
-        return str(self.spec.get("type", ""))
-
-
-def read_probe(path: str | Path) -> ProbeData:
-    """Read ``DIR/probes/<name>.csv`` (raises ``ValueError`` when it is not a probe file)."""
-    path = Path(path)
-    lines = path.read_text(encoding="utf-8").splitlines()
-    n_head = next((i for i, line in enumerate(lines) if not line.startswith("#")), len(lines))
-    header = [line[1:].strip() for line in lines[:n_head]]
-    spec = next((json.loads(h[len("probe: "):]) for h in header if h.startswith("probe: ")),
-                None)
-    if spec is None or n_head == len(lines):
-        raise ValueError(f"{path}: not an mpsflow probe file")
-    names = lines[n_head].split(",")
-    rows = [line.split(",") for line in lines[n_head + 1:] if line]
-    table = np.array(rows, dtype=float).reshape(-1, len(names))
-    return ProbeData(path.stem, header, spec, {n: table[:, c] for c, n in enumerate(names)})
-
-
-def probe_files(folder: str | Path) -> list[Path]:
-    """The probe CSVs of an output folder, sorted by name."""
-    return sorted((Path(folder) / "probes").glob("*.csv"))
-
-
-# ------------------------------------------------------------------ reference comparisons
-
-
-@dataclass(frozen=True)
-class Comparison:
-    """How a probe column is plotted against reference data (``mpsflow.data`` names).
-
-    The probe's time (s) is multiplied by ``time_scale`` and its ``column`` by
-    ``value_scale`` to match the reference's normalisation; NaN samples become
-    ``fill_nan`` when given (a dry gauge reads 0).
-    """
-
-    column: str
-    references: tuple[str, ...]
-    time_scale: float
-    value_scale: float
-    time_label: str
-    value_label: str
-    fill_nan: float | None = None
-
-
-_COMPARISONS: dict[str, Any] = {}
-
-
-def register_comparisons(case: str, make) -> None:
-    """``make(parameters_dict) -> {probe name: Comparison}`` for the runs of ``case``."""
-    _COMPARISONS[case] = make
-
-
-def comparisons_for(parameters: dict) -> dict[str, Comparison]:
-    """The comparisons of a run's case (``parameters.json``), or ``{}``."""
-    from .cases import get_case
-
-    name = str(parameters.get("case", ""))
-    try:
-        get_case(name)  # imports the built-in cases, which register their comparisons
-    except KeyError:
-        return {}
-    make = _COMPARISONS.get(name)
-    return make(parameters) if make is not None else {}
