@@ -1,6 +1,6 @@
 """Dam-break benchmarks: cost per particle-step, stage times, memory, 1 and 2 threads.
 
-A thin command line over :mod:`mpsflow.bench` (the same as ``mpsflow bench``)::
+A thin command line over :mod:`mpsflow.perf.bench` (the same as ``mpsflow bench``)::
 
     python benchmarks/bench_dam_break.py --quick             # 5k and 20k 2D, 50k 3D
     python benchmarks/bench_dam_break.py --json bench.json   # every size
@@ -15,7 +15,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from mpsflow import bench
+from mpsflow.perf import bench
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__,

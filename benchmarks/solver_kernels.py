@@ -1,6 +1,6 @@
 """The pressure solve's kernels on one captured system, thread counts taking turns.
 
-Runs a benchmark case of :mod:`mpsflow.bench` for a few steps, keeps the pressure
+Runs a benchmark case of :mod:`mpsflow.perf.bench` for a few steps, keeps the pressure
 system of the last one (matrix, right-hand side, warm start), and times on it, in one
 process, the kernels of the solve: the matrix product, the forward sweep and the
 residual after it, the backward sweep (finest level), one V-cycle, the refresh of the
@@ -30,7 +30,7 @@ import time
 def capture(case_name: str, steps: int, from_time: float):
     """``(A, b, x0, particles)``: the pressure system of the last of ``steps`` steps of
     the benchmark case ``case_name`` (after advancing, untimed, to ``from_time``)."""
-    from mpsflow import bench
+    from mpsflow.perf import bench
 
     case = next((c for c in bench.CASES if c.name == case_name), None)
     if case is None:

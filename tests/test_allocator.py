@@ -1,4 +1,4 @@
-"""The two allocator settings (mpsflow.allocator), each measured in a fresh process."""
+"""The two allocator settings (mpsflow.perf.allocator), each measured in a fresh process."""
 
 import os
 import subprocess
@@ -8,19 +8,23 @@ from pathlib import Path
 import pytest
 
 import mpsflow
-from mpsflow import allocator
+from mpsflow.perf import allocator
 
 glibc = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc only")
 
 SCRIPT = """
 import resource, sys
 import numpy as np
-from mpsflow import allocator
-from mpsflow.bench import _status_bytes
+from mpsflow.perf import allocator
+from mpsflow.perf.bench import _status_bytes
 if sys.argv[1] == "return":
     assert allocator.return_freed_memory()
 elif sys.argv[1] == "keep":
     assert allocator.keep_freed_memory()
+elif sys.argv[1] == "scoped":
+    with allocator.scoped(10) as setting:
+        assert setting == "keep"
+    assert allocator.applied() is None
 big = np.ones(16 << 20, np.uint8)
 del big  # freeing a mapped 16 MB block raises glibc's own threshold to 16 MB
 blocks = [np.ones(2 << 20, np.uint8) for _ in range(40)]
@@ -70,17 +74,43 @@ def test_return_gives_freed_blocks_back_and_keep_reuses_them():
     assert freed < 0.1 * total and faults < 0.01 * pages
 
 
-def test_runs_choose_by_their_size(monkeypatch):
-    """A Simulation below LARGE_RUN particles keeps freed memory, one at or above it
-    gives it back."""
+def test_runs_choose_by_their_size_and_undo_it(monkeypatch):
+    """Building a Simulation changes nothing; its run keeps freed memory below LARGE_RUN
+    particles and gives it back at or above, and restores the setting before it when the
+    run ends."""
     from mpsflow import config, simulation
 
     calls = []
-    monkeypatch.setattr(allocator, "keep_freed_memory", lambda: calls.append("keep"))
-    monkeypatch.setattr(allocator, "return_freed_memory", lambda: calls.append("return"))
+
+    def setting(name):
+        def make():
+            calls.append(name)
+            allocator._applied = name
+            return True
+        return make
+
+    monkeypatch.setattr(allocator, "_applied", None)
+    monkeypatch.setattr(allocator, "keep_freed_memory", setting("keep"))
+    monkeypatch.setattr(allocator, "return_freed_memory", setting("return"))
+    monkeypatch.setattr(allocator, "restore",
+                        lambda before: calls.append(f"restore {before}") or True)
     definition, params = config.load_case("hydrostatic", {})
-    sim = simulation.Simulation(params, config.build_setup(definition, params))
-    assert sim.particles.n < allocator.LARGE_RUN
-    monkeypatch.setattr(allocator, "LARGE_RUN", sim.particles.n)
-    simulation.Simulation(params, config.build_setup(definition, params))
-    assert calls == ["keep", "return"]
+    small = simulation.Simulation(params, config.build_setup(definition, params))
+    assert small.particles.n < allocator.LARGE_RUN and calls == []
+    small.run(end_time=params.start_time)  # no step: only the run's scope
+    assert calls == ["keep", "restore None"]
+    monkeypatch.setattr(allocator, "LARGE_RUN", small.particles.n)
+    monkeypatch.setattr(allocator, "_applied", "keep")  # as inside an enclosing run
+    simulation.Simulation(params, config.build_setup(definition, params)).run(
+        end_time=params.start_time)
+    assert calls == ["keep", "restore None", "return", "restore keep"]
+
+
+@glibc
+def test_after_a_run_freed_memory_goes_back_again():
+    """Inside the scope of a small run the heap keeps freed blocks; after it glibc's
+    initial thresholds are back, so blocks freed at the top of the heap are trimmed (and
+    fault again), as by default."""
+    total, pages = 40 * (2 << 20), 40 * (2 << 20) // 4096
+    freed, faults = _run("scoped", pin=False)
+    assert freed > 0.5 * total and faults > 0.5 * pages

@@ -5,24 +5,49 @@ import argparse
 import numpy as np
 import pytest
 
-from mpsflow import bench, step
+from mpsflow import step
 from mpsflow.cases import get_case
+from mpsflow.perf import bench
 from mpsflow.simulation import Simulation
 
 
-def test_stage_clock_times_every_stage_and_restores_them():
+def test_stage_clock_times_every_stage_through_the_step_hook():
+    """The clock is the state's stage timer while it runs (nothing of mpsflow.step is
+    replaced) and every stage of a step adds time; afterwards the state is untimed."""
     case = get_case("hydrostatic")
     p = case.parameters(particle_distance=0.02, end_time=0.1)
     sim = Simulation(p, case.build(p))
-    originals = {name: getattr(step, name) for name in ("explicit_forces", "correct")}
+    originals = dict(vars(step))
+    assert sim.state.timer is None
     with bench._StageClock(sim.state) as clock:
+        assert sim.state.timer is not None
         sim.advance(p.end_time)
         wall, cpu = clock.take()
-    assert all(wall[k] > 0.0 for k in ("explicit_forces", "solve", "correction",
-                                       "assembly", "number_density", "neighbors"))
-    assert set(cpu) == set(wall)
-    assert all(getattr(step, k) is v for k, v in originals.items())
+    assert all(wall[k] > 0.0 for k in bench.STAGES if k != "other")
+    assert set(cpu) == set(wall) == set(bench.STAGES)
+    assert sim.state.timer is None and vars(step) == originals
     assert "update" not in vars(sim.state.neighbors) and "solve" not in vars(sim.state.solver)
+
+
+def test_step_names_its_stages_to_the_timer():
+    """A step reports each named stage to ``State.timer``, in the order of the algorithm."""
+    from contextlib import contextmanager
+
+    case = get_case("hydrostatic")
+    p = case.parameters(particle_distance=0.02, end_time=0.1)
+    sim = Simulation(p, case.build(p))
+    seen = []
+
+    @contextmanager
+    def timer(stage):
+        seen.append(stage)
+        yield
+
+    sim.state.timer = timer
+    sim.advance(p.end_time)
+    assert seen == ["neighbors", "explicit_forces", "predict_collide", "predict_collide",
+                    "neighbors", "number_density", "number_density", "assembly", "solve",
+                    "correction"]
 
 
 def test_run_one_reports_the_record_fields():

@@ -119,7 +119,7 @@ def build_parser() -> argparse.ArgumentParser:
 TOOL_COMMANDS = (
     ("report", "cases.jet.report", "figures and metrics.json from a finished jet run"),
     ("plot", "plots", "snapshots, probe time series and an animation of a run"),
-    ("bench", "bench", "benchmarks: microseconds per particle-step, stages, memory"),
+    ("bench", "perf.bench", "benchmarks: microseconds per particle-step, stages, memory"),
 )
 
 

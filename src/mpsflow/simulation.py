@@ -27,7 +27,6 @@ from typing import Protocol
 import numba
 import numpy as np
 
-from . import allocator
 from ._version import __version__
 from .cases import CaseSetup
 from .kernels.operators import lattice_reference
@@ -35,6 +34,7 @@ from .kernels.stages import outside_box
 from .neighbors import NeighborList
 from .params import Parameters
 from .particles import Particles
+from .perf import allocator, kernel_cache
 from .physics.pressure_gradient import make_pressure_gradient
 from .solvers.linear import make_linear_solver
 from .step import Model, State, StepInfo, stable_dt, step
@@ -159,13 +159,13 @@ class Simulation:
     """A run of one case: ``Simulation(params, setup, out_dir).run()``."""
 
     def __init__(self, params: Parameters, setup: CaseSetup, out_dir: Path | str | None = None):
+        kernel_cache.ensure()  # before the first kernel runs (mpsflow.perf.kernel_cache)
         if params.threads is not None:
             numba.set_num_threads(min(params.threads, numba.config.NUMBA_NUM_THREADS))
         self.params = params
         self.setup = setup
         self.model = build_model(params, setup)
         particles = setup.particles
-        allocator.for_run(particles.n)  # how freed arrays are reused (mpsflow.allocator)
         for wall in self.model.moving_walls:
             wall.bind(particles)
         nl = NeighborList(params.cutoff, params.skin * params.particle_distance,
@@ -439,7 +439,8 @@ class Simulation:
             self.write_output()
             self.next_output = self._following(p.output_interval)
             self.write_checkpoint()  # every run can be resumed, even one killed at once
-        with self._signals():
+        # how freed arrays are reused while it runs (mpsflow.perf.allocator)
+        with self._signals(), allocator.scoped(self.particles.n):
             while self.state.time < end - eps:
                 self.advance(min(self.next_output, p.end_time,
                                  self.next_checkpoint or math.inf))

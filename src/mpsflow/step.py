@@ -7,6 +7,10 @@ needs were made once at set-up, in a frozen :class:`Model`.
 
 from __future__ import annotations
 
+import contextlib
+import functools
+from collections.abc import Callable
+from contextlib import AbstractContextManager
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -115,6 +119,9 @@ class State:
     dry: np.ndarray = field(init=False)  # walls with no fluid within re_laplacian
     # row lengths of the last pressure matrix (sizes the next assembly's rows)
     matrix_row_lengths: np.ndarray | None = field(init=False, default=None)
+    # timer(stage name) -> a context around each stage of step() (mpsflow.perf.bench); None:
+    # the stages run untimed
+    timer: Callable[[str], AbstractContextManager] | None = field(default=None, repr=False)
 
     def __post_init__(self):
         p = self.particles
@@ -139,6 +146,28 @@ class State:
         self.dry = np.zeros(p.n, dtype=np.bool_)
 
 
+_UNTIMED = contextlib.nullcontext()
+
+
+def timer(s: State, stage: str) -> AbstractContextManager:
+    """``s.timer(stage)``, or a context that does nothing when the state has no timer."""
+    return _UNTIMED if s.timer is None else s.timer(stage)
+
+
+def timed(stage: str):
+    """The stage function ``f(model, s, ...)`` in the context ``s.timer(stage)`` when the
+    state has a timer (see :attr:`State.timer`), called as it is otherwise."""
+    def wrap(f):
+        @functools.wraps(f)
+        def run(model: Model, s: State, *args, **kwargs):
+            if s.timer is None:
+                return f(model, s, *args, **kwargs)
+            with s.timer(stage):
+                return f(model, s, *args, **kwargs)
+        return run
+    return wrap
+
+
 def short_radius(model: Model) -> float:
     """The largest radius of the kernels that use the inner neighbour list: number
     density, pressure gradient, velocity divergence and collision (metres)."""
@@ -148,12 +177,14 @@ def short_radius(model: Model) -> float:
     return max(radii)
 
 
+@timed("neighbors")
 def update_neighbors(model: Model, s: State) -> bool:
     """Rebuild the neighbour lists if the particles moved too far (see
     :class:`mpsflow.neighbors.NeighborList`); the inner list serves the short radius."""
     return s.neighbors.update(s.particles.pos, inner_cutoff=short_radius(model))
 
 
+@timed("explicit_forces")
 def explicit_forces(model: Model, s: State) -> None:
     """Stage 1a: ``acc = nu lap u + g + F_sps`` at fluid particles (eq. 9, explicit part)."""
     p = s.particles
@@ -168,6 +199,7 @@ def explicit_forces(model: Model, s: State) -> None:
                                      s.sps_force, model.gravity, s.acc)
 
 
+@timed("predict_collide")
 def predict(model: Model, s: State, dt: float) -> None:
     """Stage 1b: ``u* = u + dt acc``, ``r* = r + dt u*`` for fluid; walls follow their motion."""
     p = s.particles
@@ -177,6 +209,7 @@ def predict(model: Model, s: State, dt: float) -> None:
         wall.move(p, s.time, dt)
 
 
+@timed("predict_collide")
 def collide(model: Model, s: State, dt: float) -> None:
     """Stage 2: collision correction of fluid pairs closer than ``collision_distance``."""
     if model.collision_distance is None:
@@ -190,6 +223,7 @@ def collide(model: Model, s: State, dt: float) -> None:
         stages.move_to_velocity(p.pos, p.vel, s.work, s.fluid, dt)
 
 
+@timed("number_density")
 def number_density(model: Model, s: State) -> None:
     """Stage 3: ``n*_i`` at the predicted positions (eq. 8)."""
     p = s.particles
@@ -198,6 +232,7 @@ def number_density(model: Model, s: State) -> None:
                            model.re_number_density, model.period, p.number_density)
 
 
+@timed("number_density")
 def detect_free_surface(model: Model, s: State) -> None:
     """Stage 4: ``n*_i < beta n0`` marks a free-surface particle (Dirichlet ``p = 0``)."""
     p = s.particles
@@ -216,13 +251,14 @@ def solve_pressure(model: Model, s: State, dt: float) -> SolveInfo:
             ops.vector_divergence(p.pos, p.vel, nl.inner_offsets, nl.inner_indices,
                                   model.re_gradient, model.n0_gradient, model.period,
                                   s.pressure_carrier, s.pressure_carrier, divergence)
-        A, rhs = ppe_matrix(
-            p.pos, nl.offsets, nl.indices, model.period, s.row_of, p.free_surface,
-            p.number_density, re=model.re_laplacian, n0_number_density=model.n0,
-            n0_laplacian=model.n0_laplacian, lambda0=model.lambda0, density=model.density,
-            dt=dt, relaxation=model.relaxation, compressibility=model.compressibility,
-            n_rows=s.n_rows, divergence=divergence, hint=s.matrix_row_lengths,
-            rows=s.rows)
+        with timer(s, "assembly"):
+            A, rhs = ppe_matrix(
+                p.pos, nl.offsets, nl.indices, model.period, s.row_of, p.free_surface,
+                p.number_density, re=model.re_laplacian, n0_number_density=model.n0,
+                n0_laplacian=model.n0_laplacian, lambda0=model.lambda0, density=model.density,
+                dt=dt, relaxation=model.relaxation, compressibility=model.compressibility,
+                n_rows=s.n_rows, divergence=divergence, hint=s.matrix_row_lengths,
+                rows=s.rows)
         # dry walls carry no source (physics/dry_walls.py)
         s.dry[:] = False
         mark_dry_walls(p.pos, nl.offsets, nl.indices, model.re_laplacian, model.period,
@@ -230,7 +266,8 @@ def solve_pressure(model: Model, s: State, dt: float) -> SolveInfo:
     s.matrix_row_lengths = np.diff(A.indptr).astype(np.int32)
     rhs[s.row_of[s.dry]] = 0.0
     x0 = p.pressure[s.rows] if s.n_rows < p.n else p.pressure
-    x, info = s.solver.solve(A, rhs, x0)
+    with timer(s, "solve"):
+        x, info = s.solver.solve(A, rhs, x0)
     if s.n_rows < p.n:
         p.pressure[s.rows] = x
         p.pressure[s.dummies] = 0.0
@@ -241,6 +278,7 @@ def solve_pressure(model: Model, s: State, dt: float) -> SolveInfo:
     return info
 
 
+@timed("correction")
 def correct(model: Model, s: State, dt: float) -> None:
     """Stage 7: ``u = u* - (dt/rho) <grad p>``, ``r = r* + dt (u - u*)`` at fluid particles.
 

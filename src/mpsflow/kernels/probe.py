@@ -1,4 +1,4 @@
-"""Loops that measure the machine (:func:`mpsflow.bench.machine_probe`)."""
+"""Loops that measure the machine (:func:`mpsflow.perf.bench.machine_probe`)."""
 
 from __future__ import annotations
 

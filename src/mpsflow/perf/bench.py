@@ -13,7 +13,7 @@ record holds:
 - ``compile_seconds``: the first step's time less a median step (just-in-time
   compilation or loading it from numba's cache, and the first hierarchy);
 - ``stage_seconds``: the median per step of each stage of :func:`mpsflow.step.step`,
-  timed from outside by wrapping the stage functions (``stage_seconds_mean``: the
+  timed by the step's stage timer (``stage_seconds_mean``: the
   means, which add up to the mean step; ``stage_cpu_seconds``: CPU-time medians);
   ``output`` is the time of one VTU write, which is not part of a step;
 - ``peak_rss_bytes`` (the process's peak resident memory, compilation included),
@@ -21,13 +21,13 @@ record holds:
   built),
   ``bytes_per_particle`` and ``steps_peak_rss_bytes`` (the peak over the timed steps
   alone, Linux only); ``allocator``: the allocator setting of the run (``"keep"`` or
-  ``"return"``, see :mod:`mpsflow.allocator`).
+  ``"return"``, see :mod:`mpsflow.perf.allocator`).
 
 A record of :func:`machine_probe` (``"probe": true``) before the first case and after
 the last says what the machine gave at those moments: read bandwidth from memory and
 from the cache, and the speed-up of an arithmetic loop, per thread count.
 
-The command line (``python -m mpsflow.bench`` or ``mpsflow bench``) prints one JSON
+The command line (``python -m mpsflow.perf.bench`` or ``mpsflow bench``) prints one JSON
 record per line and then a short table.
 """
 
@@ -38,6 +38,8 @@ import json
 import os
 import subprocess
 import sys
+import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -110,7 +112,7 @@ def _peak_since_reset() -> int | None:
 
 
 def particle_count(case: str, d0: float, overrides: dict) -> int:
-    from . import config
+    from .. import config
 
     definition, params = config.load_case(case, {**overrides, "particle_distance": d0})
     return config.build_setup(definition, params).particles.n
@@ -118,7 +120,7 @@ def particle_count(case: str, d0: float, overrides: dict) -> int:
 
 def spacing_for(case: str, target: int, overrides: dict) -> float:
     """A particle distance whose case has about ``target`` particles (within 2 %)."""
-    from . import config
+    from .. import config
 
     _, params = config.load_case(case, dict(overrides))
     d0 = params.particle_distance
@@ -135,54 +137,30 @@ def spacing_for(case: str, target: int, overrides: dict) -> float:
 
 
 class _StageClock:
-    """Wraps the stage functions of :mod:`mpsflow.step` and adds up their times."""
+    """Adds up the times of the stages of :func:`mpsflow.step.step`, as the state's
+    stage timer (:attr:`mpsflow.step.State.timer`) while the ``with`` block runs."""
 
     def __init__(self, state):
-        from . import step as step_module
-
-        self.module = step_module
         self.state = state
         self.seconds = dict.fromkeys(STAGES, 0.0)
         self.cpu = dict.fromkeys(STAGES, 0.0)
-        self._saved = []
 
-    def _wrap(self, owner, attr, stage):
-        import time
-
-        original = getattr(owner, attr)
-        self._saved.append((owner, attr, original, attr in vars(owner)))
-
-        def timed(*args, **kwargs):
-            c0 = time.process_time()
-            t0 = time.perf_counter()
-            try:
-                return original(*args, **kwargs)
-            finally:
-                self.seconds[stage] += time.perf_counter() - t0
-                self.cpu[stage] += time.process_time() - c0
-
-        setattr(owner, attr, timed)
+    @contextmanager
+    def stage(self, name: str):
+        c0 = time.process_time()
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds[name] += time.perf_counter() - t0
+            self.cpu[name] += time.process_time() - c0
 
     def __enter__(self):
-        m = self.module
-        self._wrap(self.state.neighbors, "update", "neighbors")
-        self._wrap(m, "explicit_forces", "explicit_forces")
-        self._wrap(m, "predict", "predict_collide")
-        self._wrap(m, "collide", "predict_collide")
-        self._wrap(m, "number_density", "number_density")
-        self._wrap(m, "detect_free_surface", "number_density")
-        self._wrap(m, "ppe_matrix", "assembly")
-        self._wrap(self.state.solver, "solve", "solve")
-        self._wrap(m, "correct", "correction")
+        self.state.timer = self.stage
         return self
 
     def __exit__(self, *exc):
-        for owner, attr, original, own in reversed(self._saved):
-            if own:
-                setattr(owner, attr, original)
-            else:
-                delattr(owner, attr)
-        self._saved.clear()
+        self.state.timer = None
 
     def take(self) -> tuple[dict, dict]:
         out = dict(self.seconds), dict(self.cpu)
@@ -196,9 +174,9 @@ def _simulation(spec: dict):
     set to ``spec["threads"]`` threads."""
     import numba
 
-    from . import config
-    from .simulation import Simulation
-    from .solvers.linear import make_linear_solver
+    from .. import config
+    from ..simulation import Simulation
+    from ..solvers.linear import make_linear_solver
 
     numba.set_num_threads(min(spec["threads"], numba.config.NUMBA_NUM_THREADS))
     overrides = dict(spec["overrides"])
@@ -228,6 +206,16 @@ def develop(sim, far: float, from_time: float, case: str) -> None:
 
 def run_one(spec: dict) -> dict:
     """Run one benchmark in this process; ``spec`` comes from :func:`_spec`."""
+    from . import allocator
+
+    baseline = _status_bytes("VmRSS") or _peak_rss_bytes()
+    sim, params, method = _simulation(spec)
+    with allocator.scoped(sim.particles.n) as setting:  # as Simulation.run sets it
+        return _measure(sim, params, method, spec, baseline, setting)
+
+
+def _measure(sim, params, method: str, spec: dict, baseline: int, setting: str | None) -> dict:
+    """The figures of :func:`run_one`."""
     import statistics
     import tempfile
     import time
@@ -235,11 +223,8 @@ def run_one(spec: dict) -> dict:
     import numba
     import numpy as np
 
-    from . import allocator
-    from .io.output import OutputWriter
+    from ..io.output import OutputWriter
 
-    baseline = _status_bytes("VmRSS") or _peak_rss_bytes()
-    sim, params, method = _simulation(spec)
     n = sim.particles.n
     far = params.end_time
     t0 = time.perf_counter()
@@ -301,7 +286,7 @@ def run_one(spec: dict) -> dict:
         "neighbor_builds": int(sim.state.neighbors.builds),
         "solver_setups": int(getattr(sim.state.solver, "setups", 0)),
         "peak_rss_bytes": peak,
-        "allocator": allocator.applied(),
+        "allocator": setting,
         "baseline_rss_bytes": baseline,
         "bytes_per_particle": peak / n,
         "bytes_per_particle_above_baseline": (peak - baseline) / n,
@@ -320,12 +305,23 @@ def run_interleaved(spec: dict, threads: tuple[int, ...], rounds: int) -> dict:
     each count's; ``speedup_rounds`` the same ratio round by round, a paired comparison
     that a slow phase of the machine disturbs less (``speedup_median`` its median).
     """
+
+
+    from . import allocator
+
+    sim, params, method = _simulation({**spec, "threads": max(threads)})
+    with allocator.scoped(sim.particles.n):  # as Simulation.run sets it
+        return _interleave(sim, params, method, spec, threads, rounds)
+
+
+def _interleave(sim, params, method: str, spec: dict, threads: tuple[int, ...],
+                rounds: int) -> dict:
+    """The figures of :func:`run_interleaved`."""
     import statistics
     import time
 
     import numba
 
-    sim, params, method = _simulation({**spec, "threads": max(threads)})
     n = sim.particles.n
     far = params.end_time
     for _ in range(1 + spec.get("warmup", 2)):  # compilation at the largest count
@@ -375,7 +371,7 @@ def machine_probe(threads: tuple[int, ...] = (1, 2), memory_bytes: int = 104_000
     import numba
     import numpy as np
 
-    from .kernels.probe import compute, read
+    from ..kernels.probe import compute, read
 
     big = np.ones(memory_bytes // 8)
     small = np.ones(cache_bytes // 8)
@@ -413,7 +409,7 @@ def machine_probe(threads: tuple[int, ...] = (1, 2), memory_bytes: int = 104_000
 def _spec(case: BenchCase, threads: int, quick: bool, extra: dict,
           solver: str | None = None, from_time: float = 0.0) -> dict | str:
     """What the worker needs, or a string saying why the case is skipped."""
-    from .cases import get_case
+    from ..cases import get_case
 
     try:
         get_case(case.case)
@@ -430,7 +426,7 @@ def _spec(case: BenchCase, threads: int, quick: bool, extra: dict,
 def _run_worker(spec: dict, timeout: float | None) -> dict:
     env = dict(os.environ)
     env.setdefault("OMP_NUM_THREADS", str(spec["threads"]))
-    cmd = [sys.executable, "-m", "mpsflow.bench", "--worker", json.dumps(spec)]
+    cmd = [sys.executable, "-m", "mpsflow.perf.bench", "--worker", json.dumps(spec)]
     done = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=timeout)
     if done.returncode != 0:
         tail = done.stderr.strip().splitlines()[-1:] or ["(no message)"]
@@ -560,8 +556,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from .params import parse_value
+    from ..params import parse_value
+    from . import kernel_cache
 
+    kernel_cache.ensure()  # before the worker processes load or compile kernels
     overrides = {}
     for item in args.set:
         key, _, value = item.partition("=")
@@ -574,7 +572,7 @@ def main(args: argparse.Namespace) -> int:
 
 
 def _cli(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m mpsflow.bench", description=__doc__)
+    parser = argparse.ArgumentParser(prog="python -m mpsflow.perf.bench", description=__doc__)
     parser.add_argument("--worker", help=argparse.SUPPRESS)
     add_arguments(parser)
     args = parser.parse_args(argv)
