@@ -12,6 +12,11 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from .solvers.linear import METHODS
+
+# the pressure-solver strategies of mpsflow.solvers.linear, by name
+SolverMethod = Literal[METHODS]
+
 
 class Section(BaseModel):
     model_config = ConfigDict(extra="forbid", validate_assignment=True)
@@ -32,8 +37,9 @@ class SPSParameters(Section):
 class SolverParameters(Section):
     """Pressure Poisson solve."""
 
-    method: Literal["amg-cg", "jacobi-cg"] = Field(
-        "amg-cg", description="preconditioned conjugate gradients: multigrid or Jacobi"
+    method: SolverMethod = Field(
+        "amg-cg", description="CG with multigrid (amg-cg) or Jacobi (cg); SciPy's: jacobi-cg,"
+        " pyamg-cg"
     )
     tolerance: float = Field(1e-6, gt=0.0, lt=1.0, description="relative residual tolerance")
     max_iterations: int = Field(2000, ge=1, description="iteration cap per solve")

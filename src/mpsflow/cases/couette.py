@@ -26,7 +26,7 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from ..geometry import dummy_layers_for, fill_box, fluid_block
-from ..params import Parameters, Section, SolverParameters
+from ..params import Parameters, Section, SolverMethod, SolverParameters
 from ..particles import DUMMY, NO_GROUP, WALL, Particles
 from ..physics.walls import MovingWall
 from .base import CaseDefinition, CaseSetup, register
@@ -88,7 +88,7 @@ def periodic_box(p: Parameters, lateral) -> tuple[np.ndarray, np.ndarray]:
 
 
 class ChannelSolver(SolverParameters):
-    method: Literal["amg-cg", "jacobi-cg"] = Field(
+    method: SolverMethod = Field(
         "jacobi-cg", description="Jacobi-CG: no dense coarse-grid set-up for these small "
         "matrices (multigrid: up to 500 rows, the whole matrix, are pseudo-inverted)")
 

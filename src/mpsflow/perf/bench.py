@@ -176,21 +176,18 @@ def _simulation(spec: dict):
 
     from .. import config
     from ..simulation import Simulation
-    from ..solvers.linear import make_linear_solver
+    from ..solvers.linear import ALIASES
 
     numba.set_num_threads(min(spec["threads"], numba.config.NUMBA_NUM_THREADS))
     overrides = dict(spec["overrides"])
     if spec.get("particle_distance") is not None:
         overrides["particle_distance"] = spec["particle_distance"]
     overrides["threads"] = spec["threads"]
+    if spec.get("solver"):
+        overrides["solver.method"] = ALIASES.get(spec["solver"], spec["solver"])
     definition, params = config.load_case(spec["case"], overrides)
     sim = Simulation(params, config.build_setup(definition, params))
-    method = spec.get("solver") or params.solver.method
-    if method != params.solver.method:  # a method the parameter schema may not list yet
-        sim.state.solver = make_linear_solver(
-            method, params.solver.tolerance, params.solver.max_iterations,
-            params.solver.amg_reuse_steps)
-    return sim, params, method
+    return sim, params, spec.get("solver") or params.solver.method
 
 
 def develop(sim, far: float, from_time: float, case: str) -> None:
@@ -551,8 +548,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "the steps from there (a developed flow instead of the "
                              "initial lattice)")
     parser.add_argument("--solver", metavar="METHOD",
-                        help="pressure solver for every case (any method of "
-                             "mpsflow.solvers.linear, listed in the parameters or not)")
+                        help="pressure solver for every case: solver.method (amg-cg, cg, "
+                             "jacobi-cg or pyamg-cg; amg is amg-cg)")
 
 
 def main(args: argparse.Namespace) -> int:
