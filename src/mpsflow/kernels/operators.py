@@ -37,7 +37,7 @@ def pair_weight(r2, re, re2):
     for a good share of them: in a 20k-particle dam break at ``T = 2.9`` the number
     density took 2.07 ms with the branch and 1.01 ms with the select (0.81 and 1.10 ms
     on the lattice of the first steps, where the branch is always predicted right;
-    docs/performance.md).
+    docs/performance-history.md).
     Adding ``0.0`` leaves a sum that started at ``+0.0`` unchanged, so the results are
     the same to the bit."""
     q = r2 if r2 > 0.0 else 4.0 * re2  # a coincident pair is outside
