@@ -19,7 +19,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from . import __version__
+from ._version import __version__
 from .cases import all_cases, get_case
 from .config import (
     CaseBuildError,
@@ -118,9 +118,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 # commands implemented in their own modules: (name, module, one-line summary)
 TOOL_COMMANDS = (
-    ("report", "report", "figures and metrics.json from a finished jet run"),
+    ("report", "cases.jet.report", "figures and metrics.json from a finished jet run"),
     ("plot", "plots", "snapshots, probe time series and an animation of a run"),
-    ("bench", "bench", "benchmarks: microseconds per particle-step, stages, memory"),
+    ("bench", "perf.bench", "benchmarks: microseconds per particle-step, stages, memory"),
     ("warmup", "warmup", "compile every kernel once (2D and 3D), for install scripts and jobs"),
 )
 

@@ -28,13 +28,15 @@ import numba
 import numpy as np
 from numba.core import event as numba_event
 
-from . import __version__, allocator, restart
+from . import restart
+from ._version import __version__
 from .cases import CaseSetup
 from .health import Finding, HealthMonitor, SimulationError, WarningLog
 from .kernels.operators import lattice_reference
 from .neighbors import NeighborList
 from .params import Parameters
 from .particles import Particles
+from .perf import allocator, kernel_cache
 from .physics.pressure_gradient import make_pressure_gradient
 from .solvers.linear import make_linear_solver
 from .step import Model, State, StepInfo, stable_dt, step
@@ -156,13 +158,13 @@ class Simulation:
     """A run of one case: ``Simulation(params, setup, out_dir).run()``."""
 
     def __init__(self, params: Parameters, setup: CaseSetup, out_dir: Path | str | None = None):
+        kernel_cache.ensure()  # before the first kernel runs (mpsflow.perf.kernel_cache)
         if params.threads is not None:
             numba.set_num_threads(min(params.threads, numba.config.NUMBA_NUM_THREADS))
         self.params = params
         self.setup = setup
         self.model = build_model(params, setup)
         particles = setup.particles
-        allocator.for_run(particles.n)  # how freed arrays are reused (mpsflow.allocator)
         for wall in self.model.moving_walls:
             wall.bind(particles)
         nl = NeighborList(params.cutoff, params.skin * params.particle_distance,
@@ -460,7 +462,9 @@ class Simulation:
         def compiled(seconds: float) -> None:
             self.stats.compile_seconds += seconds
 
-        with self._signals(), numba_event.install_timer("numba:compile", compiled):
+        # allocator: how freed arrays are reused while it runs (mpsflow.perf.allocator)
+        with self._signals(), allocator.scoped(self.particles.n), \
+                numba_event.install_timer("numba:compile", compiled):
             while self.state.time < end - eps:
                 self.advance(min(self.next_output, p.end_time,
                                  self.next_checkpoint or math.inf))
