@@ -176,7 +176,7 @@ class HealthMonitor:
                        f"{dt:g} s, fixed dt = {self.fixed_dt:g} s; particle {i} at "
                        f"{p.pos[i].tolist()}, speed {speed[k]:.3g} m/s)")
 
-    def check_solver(self, solve, max_iterations: int) -> Finding | None:
+    def check_solver(self, solve) -> Finding | None:
         if solve.converged:
             return None
         return Finding(self.h.solver, "solver",

@@ -43,7 +43,7 @@ def checkpoint_data(sim, caches: bool = True) -> tuple[dict, dict]:
     scalars = {"time": s.time, "step": s.step, "output_count": sim.output_count,
                "next_output": sim.next_output,
                "next_checkpoint": -1.0 if sim.next_checkpoint is None else sim.next_checkpoint,
-               "case": sim.params.case}
+               "case": sim.schedule.case}
     out = (arrays, scalars)
     _split(out, "stats.", sim.stats.state_dict())
     _split(out, "health.", sim.health.state_dict())

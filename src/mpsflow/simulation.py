@@ -30,51 +30,13 @@ from numba.core import event as numba_event
 
 from . import restart
 from ._version import __version__
+from .build import build
 from .cases import CaseSetup
-from .health import Finding, HealthMonitor, SimulationError, WarningLog
-from .kernels.operators import lattice_reference
-from .neighbors import NeighborList
+from .health import Finding, SimulationError, WarningLog
 from .params import Parameters
 from .particles import Particles
 from .perf import allocator, kernel_cache
-from .physics.pressure_gradient import make_pressure_gradient
-from .solvers.linear import make_linear_solver
-from .step import Model, State, StepInfo, stable_dt, step
-
-
-def make_closure(p: Parameters):
-    from .physics.sps import SPS, Laminar
-
-    if p.turbulence == "sps":
-        return SPS(cs=p.sps.cs, cv=p.sps.cv, ce=p.sps.ce, delta=p.sps.delta, re=p.sps.re)
-    return Laminar()
-
-
-def build_model(p: Parameters, setup: CaseSetup) -> Model:
-    d0 = p.particle_distance
-    dim = p.dim
-    n0, _ = lattice_reference(dim, p.re_number_density * d0, d0)
-    n0_g, _ = lattice_reference(dim, p.re_gradient * d0, d0)
-    n0_l, lam = lattice_reference(dim, p.re_laplacian * d0, d0)
-    n0_sps, _ = lattice_reference(dim, p.sps.re * d0, d0)
-    period = np.zeros(dim) if setup.period is None else np.asarray(setup.period, float)
-    lower = np.zeros(dim) if setup.lower is None else np.asarray(setup.lower, float)
-    return Model(
-        dim=dim, d0=d0, density=p.density, viscosity=p.viscosity,
-        gravity=np.asarray(p.gravity, dtype=float),
-        re_number_density=p.re_number_density * d0, re_gradient=p.re_gradient * d0,
-        re_laplacian=p.re_laplacian * d0, n0=n0, n0_gradient=n0_g, n0_laplacian=n0_l,
-        lambda0=lam, beta=p.beta, relaxation=p.relaxation, compressibility=p.compressibility,
-        mixed_source=p.pressure_source == "mixed",
-        use_minimum_pressure=p.pressure_gradient == "minimum",
-        clip_negative_pressure=p.clip_negative_pressure,
-        collision_distance=p.collision_distance * d0 if p.collision else None,
-        restitution=p.restitution, closure=make_closure(p), n0_sps=n0_sps, period=period,
-        lower=lower, moving_walls=tuple(setup.moving_walls),
-        velocity_zones=tuple(setup.velocity_zones),
-        pressure_gradient=make_pressure_gradient(p.pressure_gradient, p.stabilizer_radius * d0),
-        surface_walls_in_gradient=p.surface_walls_in_gradient,
-    )
+from .step import StepInfo, stable_dt, step
 
 
 class Recorder(Protocol):
@@ -146,60 +108,36 @@ class RunStatistics:
 StepCallback = Callable[["Simulation", StepInfo], None]
 
 
-def _default_bounds(particles: Particles, d0: float) -> tuple[np.ndarray, np.ndarray]:
-    """The initial bounding box of all particles, grown by a quarter of its size."""
-    lo = particles.pos.min(axis=0)
-    hi = particles.pos.max(axis=0)
-    pad = 0.25 * (hi - lo) + 10 * d0
-    return lo - pad, hi + pad
-
-
 class Simulation:
     """A run of one case: ``Simulation(params, setup, out_dir).run()``."""
 
     def __init__(self, params: Parameters, setup: CaseSetup, out_dir: Path | str | None = None):
         kernel_cache.ensure()  # before the first kernel runs (mpsflow.perf.kernel_cache)
-        if params.threads is not None:
-            numba.set_num_threads(min(params.threads, numba.config.NUMBA_NUM_THREADS))
-        self.params = params
+        parts = build(params, setup)  # the composition root (mpsflow.build)
+        self.params = params  # written out (parameters.json, checkpoints), not read here
         self.setup = setup
-        self.model = build_model(params, setup)
-        particles = setup.particles
-        for wall in self.model.moving_walls:
-            wall.bind(particles)
-        nl = NeighborList(params.cutoff, params.skin * params.particle_distance,
-                          self.model.period, self.model.lower)
-        self.state = State(particles, params.start_time, 0, nl, self._new_solver())
+        self.model = parts.model
+        self.state = parts.state
+        self.schedule = parts.schedule
+        self.new_solver = parts.new_solver
+        self.health = parts.health
+        self.recorders: list[Recorder] = parts.recorders
+        self.bounds = parts.bounds
+        if self.schedule.threads is not None:
+            numba.set_num_threads(min(self.schedule.threads, numba.config.NUMBA_NUM_THREADS))
         self.stats = RunStatistics()
         self.out_dir = Path(out_dir) if out_dir is not None else None
         self.output_count = 0
-        self.next_output = params.start_time
-        self.next_checkpoint = self._following(params.output.checkpoint_interval)
+        self.next_output = self.schedule.start_time
+        self.next_checkpoint = self._following(self.schedule.checkpoint_interval)
         self.callbacks: list[StepCallback] = []
-        self.recorders: list[Recorder] = list(getattr(setup, "recorders", []) or [])
-        if params.probes:
-            from .probes import build_probe_recorders
-
-            self.recorders += build_probe_recorders(params, self.model)
-        self.bounds = setup.bounds or _default_bounds(particles, params.particle_distance)
-        self.lost = np.zeros(particles.n, dtype=np.bool_)  # fluid frozen outside the box
-        fluid = self.state.fluid
-        speeds = np.sqrt((particles.vel[fluid] ** 2).sum(axis=1)) if fluid.any() else [0.0]
-        self.health = HealthMonitor(
-            params.health, d0=params.particle_distance, fixed_dt=params.dt,
-            tolerance=params.solver.tolerance, bounds=self.bounds,
-            gravity=self.model.gravity, initial_speed=float(np.max(speeds)),
-            case_speed=setup.reference_speed, n_fluid=int(np.count_nonzero(fluid)))
+        self.lost = np.zeros(self.particles.n, dtype=np.bool_)  # fluid frozen outside the box
         self.log = WarningLog()
         self._stable_dt: float | None = None
         self._healthy: tuple[dict, dict] | None = None  # the state at the last output
         self._writer = None
         self._started = False
         self._stop_signal: int | None = None
-
-    def _new_solver(self):
-        s = self.params.solver
-        return make_linear_solver(s.method, s.tolerance, s.max_iterations, s.amg_reuse_steps)
 
     # ----------------------------------------------------------------- queries
     @property
@@ -219,7 +157,7 @@ class Simulation:
             from .io.output import OutputWriter
 
             self._writer = OutputWriter(self.out_dir, self.provenance(),
-                                        write_vtu=self.params.output.vtu)
+                                        write_vtu=self.schedule.write_vtu)
         return self._writer
 
     def point_arrays(self) -> dict[str, np.ndarray]:
@@ -236,14 +174,15 @@ class Simulation:
             "free_surface": p.free_surface.astype(np.int8),
             "lost": self.lost.astype(np.int8),
         }
-        if self.params.turbulence == "sps":
+        if self.schedule.sps_fields:
             arrays["eddy_viscosity"] = s.eddy_viscosity
             arrays["sps_k"] = s.sps_k
         return arrays
 
     def output_field(self) -> dict:
         """The field data of an output: time, step and case."""
-        return {"time": float(self.time), "step": int(self.state.step), "case": self.params.case}
+        return {"time": float(self.time), "step": int(self.state.step),
+                "case": self.schedule.case}
 
     def write_output(self) -> None:
         writer = self._output_writer()
@@ -264,7 +203,7 @@ class Simulation:
         n = self.particles.n
         return {
             "mpsflow_version": __version__,
-            "case": self.params.case,
+            "case": self.schedule.case,
             "steps": s.steps,
             "time": self.time,
             "wall_seconds": s.wall_seconds,
@@ -302,13 +241,13 @@ class Simulation:
         path = checkpoint_path(self.out_dir, int(scalars["step"]))
         save_checkpoint(path, arrays, scalars, self.params.model_dump(mode="json"),
                         __version__)
-        prune_checkpoints(self.out_dir, self.params.output.keep_checkpoints)
+        prune_checkpoints(self.out_dir, self.schedule.keep_checkpoints)
         return path
 
     def reset_caches(self) -> None:
         """Forget the neighbour list and the preconditioner (rebuilt at the next step)."""
         self.state.neighbors.reference = None
-        self.state.solver = self._new_solver()
+        self.state.solver = self.new_solver()
         self.state.matrix_row_lengths = None
 
     def restore(self, arrays: dict, scalars: dict) -> None:
@@ -364,7 +303,7 @@ class Simulation:
         self.stats.lost = int(np.count_nonzero(self.lost))
         self._found(found)
         self._found(h.check_courant(p, fluid, info.dt))
-        self._found(h.check_solver(info.solve, self.params.solver.max_iterations))
+        self._found(h.check_solver(info.solve))
         for wall in self.model.moving_walls:
             h.drive(float(np.linalg.norm(wall.velocity_at(self.time, self.model.dim))))
         for zone in self.model.velocity_zones:
@@ -373,7 +312,7 @@ class Simulation:
 
     # ----------------------------------------------------------------- loop
     def next_dt(self, t_target: float) -> float:
-        p = self.params
+        p = self.schedule
         if p.dt is None:
             dt = self._stable_dt = stable_dt(self.model, self.state, p.cfl, p.dt_max)
         else:
@@ -415,7 +354,7 @@ class Simulation:
         """The first multiple of ``interval`` (from the start time) after now."""
         if interval is None:
             return None
-        p = self.params
+        p = self.schedule
         k = math.floor((self.state.time - p.start_time) / interval + 1e-6)
         return min(p.start_time + (k + 1) * interval, p.end_time)
 
@@ -431,8 +370,8 @@ class Simulation:
                 rec.load_state_dict(states[i])
 
     def _checkpoint_due(self) -> bool:
-        o = self.params.output
-        eps = 1e-9 * max(1.0, self.params.end_time)
+        o = self.schedule
+        eps = 1e-9 * max(1.0, o.end_time)
         if o.checkpoint_steps is not None and self.state.step % o.checkpoint_steps == 0:
             return True
         return self.next_checkpoint is not None and self.state.time >= self.next_checkpoint - eps
@@ -447,7 +386,7 @@ class Simulation:
         checkpoint and raise :class:`RunInterrupted`; a failed health check raises
         :class:`SimulationError`.
         """
-        p = self.params
+        p = self.schedule
         end = p.end_time if end_time is None else min(end_time, p.end_time)
         eps = 1e-9 * max(1.0, end)
         self._start()
@@ -473,7 +412,7 @@ class Simulation:
                     self.write_output()
                     self.next_output = self._following(p.output_interval)
                 if self._checkpoint_due():
-                    self.next_checkpoint = self._following(p.output.checkpoint_interval)
+                    self.next_checkpoint = self._following(p.checkpoint_interval)
                     self.write_checkpoint()
                 if output_due:
                     self._keep_healthy()
@@ -588,8 +527,8 @@ def resume(folder: Path | str, end_time: float | None = None) -> Simulation:
     except (KeyError, ValueError) as exc:
         raise ValueError(f"cannot resume from {path}: incompatible checkpoint ({exc})") from None
     if extended:  # the schedule was cut at the old end
-        sim.next_output = sim._following(params.output_interval)
-        sim.next_checkpoint = sim._following(params.output.checkpoint_interval)
+        sim.next_output = sim._following(sim.schedule.output_interval)
+        sim.next_checkpoint = sim._following(sim.schedule.checkpoint_interval)
     writer = sim._output_writer()
     try:
         writer.series = PvdSeries.load(folder, writer.name)

@@ -98,7 +98,7 @@ class FrontRecorder:
     """
 
     def __init__(self, sim, link: float = 2.1, every: int = 1):
-        self.d0 = sim.params.particle_distance
+        self.d0 = sim.model.d0
         self.link, self.every = link, every
         self.t: list[float] = []
         self.x: list[float] = []
