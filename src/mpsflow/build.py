@@ -106,7 +106,6 @@ def build_model(p: Parameters, setup: CaseSetup) -> Model:
         re_laplacian=p.re_laplacian * d0, n0=n0, n0_gradient=n0_g, n0_laplacian=n0_l,
         lambda0=lam, beta=p.beta, relaxation=p.relaxation, compressibility=p.compressibility,
         mixed_source=p.pressure_source == "mixed",
-        use_minimum_pressure=p.pressure_gradient == "minimum",
         clip_negative_pressure=p.clip_negative_pressure,
         collision_distance=p.collision_distance * d0 if p.collision else None,
         restitution=p.restitution, closure=make_closure(p), n0_sps=n0_sps, period=period,

@@ -12,10 +12,15 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from .physics.pressure_gradient import GRADIENTS
 from .solvers.linear import METHODS
 
 # the pressure-solver strategies of mpsflow.solvers.linear, by name
 SolverMethod = Literal[METHODS]
+
+
+# the allowed values of pressure_gradient: the models physics/pressure_gradient.py offers
+GradientKind = Literal[tuple(GRADIENTS)]
 
 
 class Section(BaseModel):
@@ -147,7 +152,7 @@ class Parameters(Section):
     compressibility: float = Field(
         0.45e-9, ge=0.0, description="compressibility alpha on the PPE diagonal (1/Pa)"
     )
-    pressure_gradient: Literal["minimum", "paper", "stabilized"] = Field(
+    pressure_gradient: GradientKind = Field(
         "minimum", description="p_j - p_hat_i, p_j - p_i (eq. 3), or corrected + close pairs"
     )
     stabilizer_radius: float = Field(

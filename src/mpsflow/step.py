@@ -22,7 +22,6 @@ from .kernels import stages
 from .neighbors import NeighborList, wrap_periodic
 from .particles import DUMMY, FLUID, WALL, Particles
 from .physics.dry_walls import mark_dry_walls
-from .physics.pressure_gradient import MinimumPressureGradient
 from .physics.walls import MovingWall, VelocityZone
 from .solvers.assembly import ppe_matrix
 from .solvers.linear import SolveInfo
@@ -68,18 +67,16 @@ class Model:
     relaxation: float
     compressibility: float
     mixed_source: bool  # velocity-divergence source plus a weak density term
-    use_minimum_pressure: bool
     clip_negative_pressure: bool
     collision_distance: float | None  # metres; None = no collision correction
     restitution: float
     closure: Closure
+    pressure_gradient: object  # the correction stage's model (mpsflow.physics.pressure_gradient)
     n0_sps: float
     period: np.ndarray
     lower: np.ndarray
     moving_walls: tuple[MovingWall, ...] = ()
     velocity_zones: tuple[VelocityZone, ...] = ()
-    # the correction stage's gradient model (default: from use_minimum_pressure)
-    pressure_gradient: object | None = None
     # whether wall particles on the free surface (walls above the water) enter it
     surface_walls_in_gradient: bool = True
 
@@ -291,8 +288,6 @@ def correct(model: Model, s: State, dt: float) -> None:
     p = s.particles
     nl = s.neighbors
     gradient = model.pressure_gradient
-    if gradient is None:
-        gradient = MinimumPressureGradient(model.use_minimum_pressure)
     sources = s.pressure_carrier
     if not model.surface_walls_in_gradient:
         sources = s.pressure_carrier & ~(p.free_surface & s.solid)

@@ -27,7 +27,7 @@ from typing import Literal
 
 from pydantic import Field
 
-from ..params import Parameters
+from ..params import GradientKind, Parameters
 
 
 class StillWaterParameters(Parameters):
@@ -39,7 +39,7 @@ class StillWaterParameters(Parameters):
     relaxation: float = Field(
         0.05, gt=0.0, le=1.0, description="weight gamma of the number-density source"
     )
-    pressure_gradient: Literal["minimum", "paper", "stabilized"] = Field(
+    pressure_gradient: GradientKind = Field(
         "stabilized", description="p_j - p_hat_i, p_j - p_i (eq. 3), or corrected + close pairs"
     )
     surface_walls_in_gradient: bool = Field(

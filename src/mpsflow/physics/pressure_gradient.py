@@ -53,10 +53,20 @@ class StabilizedGradient:
                                 out)
 
 
-def make_pressure_gradient(kind: str, stabilizer_radius: float, min_eigenvalue: float = 0.3):
-    """``kind``: ``"minimum"``, ``"paper"`` or ``"stabilized"`` (radius in metres)."""
-    if kind == "stabilized":
-        return StabilizedGradient(stabilizer_radius, min_eigenvalue)
-    if kind in ("minimum", "paper"):
-        return MinimumPressureGradient(kind == "minimum")
-    raise ValueError(f"unknown pressure gradient '{kind}'")
+# The gradient models by their name in the case schema (``pressure_gradient``): each
+# is built from the stabilizer radius in metres.  A new model is a class above (or a
+# module of its own) and one entry here; the schema takes its allowed values from this.
+GRADIENTS = {
+    "minimum": lambda stabilizer_radius: MinimumPressureGradient(True),
+    "paper": lambda stabilizer_radius: MinimumPressureGradient(False),
+    "stabilized": lambda stabilizer_radius: StabilizedGradient(stabilizer_radius),
+}
+
+
+def make_pressure_gradient(kind: str, stabilizer_radius: float):
+    """The gradient model named ``kind`` (one of :data:`GRADIENTS`; radius in metres)."""
+    try:
+        return GRADIENTS[kind](stabilizer_radius)
+    except KeyError:
+        raise ValueError(f"unknown pressure gradient '{kind}' (known: "
+                         f"{', '.join(GRADIENTS)})") from None
