@@ -21,7 +21,7 @@ from typing import TextIO
 
 import numpy as np
 
-from .kernels.stages import outside_box
+from .kernels.stages import max_speed, outside_box
 
 PROG = "mpsflow"
 
@@ -191,12 +191,14 @@ class HealthMonitor:
         ``dt_collapse`` times the median of the last ``dt_window`` steps."""
         h = self.h
         p = particles
-        if fluid.any():
+        limit = h.runaway_speed_factor * self.reference_speed
+        # moving walls count too in max_speed, but never pass the limit: their speed is
+        # part of the reference
+        if max_speed(p.vel, fluid, p.group) > limit:
             speed2 = (p.vel * p.vel).sum(axis=1)
             speed2[~fluid] = 0.0
             i = int(np.argmax(speed2))
             speed = math.sqrt(float(speed2[i]))
-            limit = h.runaway_speed_factor * self.reference_speed
             if speed > limit:
                 return Finding(h.runaway, "runaway",
                                f"runaway: fluid speed {speed:.3g} m/s at particle {i} "

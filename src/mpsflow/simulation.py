@@ -273,6 +273,10 @@ class Simulation:
         if self.out_dir is not None:
             healthy = self._healthy
             path = self.write_checkpoint(healthy)
+            if not path.exists():  # later (healthy) scheduled checkpoints were kept instead
+                from .io.checkpoint import latest_checkpoint
+
+                path, healthy = latest_checkpoint(self.out_dir), None
             text += (f"; checkpoint of the last healthy output (t = "
                      f"{float(healthy[1]['time']):.6g} s) in {path}" if healthy is not None
                      else f"; checkpoint in {path}")
