@@ -129,7 +129,7 @@ def test_the_graph_sees_function_level_and_relative_imports():
     assert "mpsflow.io.output" in graph["mpsflow.simulation"]  # inside a method
     assert "mpsflow.cases.base" in graph["mpsflow.cases.couette"]  # from .base import ...
     assert "mpsflow.cases.jet" in graph["mpsflow.cases"]  # from . import jet (a package)
-    assert "mpsflow.step" in graph["mpsflow.probes.recording"]  # under TYPE_CHECKING
+    assert "mpsflow.state" in graph["mpsflow.probes.recording"]  # under TYPE_CHECKING
 
 
 def test_a_cycle_is_found_and_named(tmp_path):

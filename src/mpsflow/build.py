@@ -4,10 +4,10 @@ This module is the one reader of :class:`~mpsflow.params.Parameters` on the way 
 run (cases read them to build their geometry; the schema, case files and the command
 line write and show them).  :func:`build` turns them, with the case's set-up, into
 
-- the frozen :class:`~mpsflow.step.Model` of the step: every length in metres, every
+- the frozen :class:`~mpsflow.state.Model` of the step: every length in metres, every
   reference number density ``n0`` computed once, the closure and the gradient model
   chosen once;
-- the :class:`~mpsflow.step.State` with its neighbour list;
+- the :class:`~mpsflow.state.State` with its neighbour list;
 - a factory of fresh pressure solvers (a restart without cached state needs one);
 - the :class:`Schedule` of the loop (times, outputs, checkpoints, time step);
 - the :class:`~mpsflow.health.HealthMonitor` and the recorders (the case's and the
@@ -30,7 +30,7 @@ from .neighbors import NeighborList
 from .params import Parameters
 from .physics.pressure_gradient import make_pressure_gradient
 from .solvers.linear import make_linear_solver
-from .step import Model, State
+from .state import Model, State
 
 
 @dataclass(frozen=True)

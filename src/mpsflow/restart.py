@@ -16,7 +16,7 @@ import numpy as np
 
 from .particles import Particles
 
-# state arrays of mpsflow.step.State that a checkpoint holds
+# state arrays of mpsflow.state.State that a checkpoint holds
 STATE_ARRAYS = ("eddy_viscosity", "sps_k")
 
 

@@ -138,7 +138,7 @@ def spacing_for(case: str, target: int, overrides: dict) -> float:
 
 class _StageClock:
     """Adds up the times of the stages of :func:`mpsflow.step.step`, as the state's
-    stage timer (:attr:`mpsflow.step.State.timer`) while the ``with`` block runs."""
+    stage timer (:attr:`mpsflow.state.State.timer`) while the ``with`` block runs."""
 
     def __init__(self, state):
         self.state = state

@@ -8,7 +8,7 @@ in the pressure equation as sinks: in the jet the pipe walls the piston leaves b
 (288 of them at t = 4 s, at -39 kPa on average) drew a pressure gradient of 20 kPa/m along
 the pipe and an adverse one at the nozzle exit, which slowed the jet there by 30-45 %.
 
-:func:`mark_dry_walls` finds them; :func:`mpsflow.step.solve_pressure` sets their
+:func:`mark_dry_walls` finds them; :func:`mpsflow.stages.pressure.solve_pressure` sets their
 right-hand side to zero, so their pressure is the harmonic extension of their neighbours'
 (``-(1/rho) <lap p>_i + (alpha/dt^2) p_i = 0``): they stand for the empty space behind a
 moving wall, not for fluid, and neither pull the pressure down nor fix its level.  No

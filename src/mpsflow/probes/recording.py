@@ -20,7 +20,7 @@ from ..sampling import SUPPORT_RADIUS, WallSurface, lattice_count, pairs_within,
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..params import Parameters, ProbeSpec
-    from ..step import Model
+    from ..state import Model
 
 DEFAULT_INTERVAL = 1.0e-3  # s, points and gauges
 SUPPORT_FRACTION = 0.4  # of the lattice neighbour count within SUPPORT_RADIUS

@@ -1,0 +1,21 @@
+"""Stage 1a: the explicit forces (viscosity, gravity, SPS)."""
+
+from __future__ import annotations
+
+from ..kernels import stages
+from ..state import Model, State, per_particle, timed
+
+
+@timed("explicit_forces")
+def explicit_forces(model: Model, s: State) -> None:
+    """Stage 1a: ``acc = nu lap u + g + F_sps`` at fluid particles (eq. 9, explicit part)."""
+    p = s.particles
+    nl = s.neighbors
+    coef = model.viscosity * 2.0 * model.dim / (model.lambda0 * model.n0_laplacian)
+    with per_particle():
+        model.closure.acceleration(p.pos, p.vel, p.kind, nl.offsets, nl.indices, model.d0,
+                                   model.n0_sps, model.period, s.sps_force,
+                                   s.eddy_viscosity, s.sps_k)
+        stages.explicit_acceleration(p.pos, p.vel, nl.offsets, nl.indices,
+                                     model.re_laplacian, coef, model.period, s.fluid,
+                                     s.sps_force, model.gravity, s.acc)

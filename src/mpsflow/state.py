@@ -1,0 +1,158 @@
+"""What a step works on: the frozen :class:`Model`, the evolving :class:`State`, what a
+step reports (:class:`StepInfo`), and the helpers the stages share (the per-particle
+task size, the stage timer)."""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+from collections.abc import Callable
+from contextlib import AbstractContextManager
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numba
+import numpy as np
+
+from .neighbors import NeighborList
+from .particles import DUMMY, FLUID, WALL, Particles
+from .physics.walls import MovingWall, VelocityZone
+from .solvers.linear import SolveInfo
+
+# Particles per task in the parallel loops over particles of the stages: threads
+# take tasks as they finish instead of one equal share each, so loops whose work differs
+# from particle to particle (fluid against walls and dummies, which come last in the
+# arrays; free-surface rows of the pressure matrix) keep every thread busy.  Results do
+# not depend on it (each particle is written by one task).  The neighbour search and
+# the pressure solve keep numba's default: their loops run over a few blocks each.
+PARTICLE_CHUNK = 512
+
+
+def per_particle():
+    """Context for a stage's kernels: see :data:`PARTICLE_CHUNK`."""
+    return numba.parallel_chunksize(PARTICLE_CHUNK)
+
+
+class Closure(Protocol):
+    """Turbulence closure: fills the SPS force per unit mass at fluid particles."""
+
+    def acceleration(self, pos, vel, kind, offsets, indices, d0, n0_sps, period,
+                     out_force, out_nu_t, out_k) -> None: ...
+
+
+@dataclass(frozen=True)
+class Model:
+    """Everything a step needs that does not change during a run (SI units)."""
+
+    dim: int
+    d0: float
+    density: float
+    viscosity: float
+    gravity: np.ndarray
+    re_number_density: float  # metres
+    re_gradient: float
+    re_laplacian: float
+    n0: float  # reference number density (radius re_number_density)
+    n0_gradient: float
+    n0_laplacian: float
+    lambda0: float
+    beta: float
+    relaxation: float
+    compressibility: float
+    mixed_source: bool  # velocity-divergence source plus a weak density term
+    clip_negative_pressure: bool
+    collision_distance: float | None  # metres; None = no collision correction
+    restitution: float
+    closure: Closure
+    pressure_gradient: object  # the correction stage's model (mpsflow.physics.pressure_gradient)
+    n0_sps: float
+    period: np.ndarray
+    lower: np.ndarray
+    moving_walls: tuple[MovingWall, ...] = ()
+    velocity_zones: tuple[VelocityZone, ...] = ()
+    # whether wall particles on the free surface (walls above the water) enter it
+    surface_walls_in_gradient: bool = True
+
+
+@dataclass
+class StepInfo:
+    dt: float
+    solve: SolveInfo
+    neighbor_rebuilds: int
+    free_surface: int
+
+
+@dataclass
+class State:
+    """The evolving state: particles, time and the work arrays reused every step."""
+
+    particles: Particles
+    time: float
+    step: int
+    neighbors: NeighborList
+    solver: object
+    row_of: np.ndarray = field(init=False)
+    n_rows: int = field(init=False)
+    rows: np.ndarray = field(init=False)  # the particles with a matrix row, in order
+    dummies: np.ndarray = field(init=False)
+    fluid: np.ndarray = field(init=False)
+    solid: np.ndarray = field(init=False)
+    pressure_carrier: np.ndarray = field(init=False)
+    everyone: np.ndarray = field(init=False)
+    acc: np.ndarray = field(init=False)
+    work: np.ndarray = field(init=False)
+    sps_force: np.ndarray = field(init=False)
+    eddy_viscosity: np.ndarray = field(init=False)
+    sps_k: np.ndarray = field(init=False)
+    mass: np.ndarray = field(init=False)
+    divergence: np.ndarray = field(init=False)
+    dry: np.ndarray = field(init=False)  # walls with no fluid within re_laplacian
+    # row lengths of the last pressure matrix (sizes the next assembly's rows)
+    matrix_row_lengths: np.ndarray | None = field(init=False, default=None)
+    # timer(stage name) -> a context around each stage of step() (mpsflow.perf.bench); None:
+    # the stages run untimed
+    timer: Callable[[str], AbstractContextManager] | None = field(default=None, repr=False)
+
+    def __post_init__(self):
+        p = self.particles
+        kind = p.kind
+        self.fluid = kind == FLUID
+        self.solid = kind == WALL
+        self.pressure_carrier = kind != DUMMY
+        self.everyone = np.ones(p.n, dtype=np.bool_)
+        self.row_of = np.full(p.n, -1, dtype=np.int64)
+        rows = np.nonzero(self.pressure_carrier)[0]
+        self.row_of[rows] = np.arange(rows.size)
+        self.n_rows = int(rows.size)
+        self.rows = rows
+        self.dummies = np.nonzero(~self.pressure_carrier)[0]
+        self.acc = np.zeros_like(p.pos)
+        self.work = np.zeros_like(p.pos)
+        self.sps_force = np.zeros_like(p.pos)
+        self.eddy_viscosity = np.zeros(p.n)
+        self.sps_k = np.zeros(p.n)
+        self.mass = np.ones(p.n)
+        self.divergence = np.zeros(p.n)
+        self.dry = np.zeros(p.n, dtype=np.bool_)
+
+
+_UNTIMED = contextlib.nullcontext()
+
+
+def timer(s: State, stage: str) -> AbstractContextManager:
+    """``s.timer(stage)``, or a context that does nothing when the state has no timer."""
+    return _UNTIMED if s.timer is None else s.timer(stage)
+
+
+def timed(stage: str):
+    """The stage function ``f(model, s, ...)`` in the context ``s.timer(stage)`` when the
+    state has a timer (see :attr:`State.timer`), called as it is otherwise."""
+    def wrap(f):
+        @functools.wraps(f)
+        def run(model: Model, s: State, *args, **kwargs):
+            if s.timer is None:
+                return f(model, s, *args, **kwargs)
+            with s.timer(stage):
+                return f(model, s, *args, **kwargs)
+        return run
+    return wrap
