@@ -85,8 +85,12 @@ class Finding:
     text: str
 
 
+def _vector(x: np.ndarray) -> str:
+    return "[" + ", ".join(f"{v:.4g}" for v in x) + "]"
+
+
 def _where(pos: np.ndarray, i: int) -> str:
-    return "[" + ", ".join(f"{x:.4g}" for x in pos[i]) + "]"
+    return _vector(pos[i])
 
 
 class HealthMonitor:
@@ -156,7 +160,7 @@ class HealthMonitor:
         action = self.h.out_of_bounds if share > self.h.lost_fraction else "warn"
         return Finding(action, "out-of-bounds",
                        f"{n_out} fluid particle(s) left the domain box "
-                       f"{self.lo.tolist()}..{self.hi.tolist()} ({total} lost in all, "
+                       f"{_vector(self.lo)}..{_vector(self.hi)} ({total} lost in all, "
                        f"{100 * share:.2g} % of the fluid; health.lost_fraction = "
                        f"{self.h.lost_fraction:g}), e.g. particle {first} at "
                        f"{_where(p.pos, first)}; lost particles are frozen")
