@@ -1,0 +1,1 @@
+"""Runs beyond one process: the domain decomposition (:mod:`.partition`)."""
