@@ -469,3 +469,35 @@ def test_reference_bad_names():
         load_reference("dam_break/unknown.csv")
     with pytest.raises(ValueError):
         load_reference("../io/atomic.py")
+
+
+def test_an_output_in_pieces_reads_back_as_one_data_set(tmp_path):
+    """A ``.pvtu`` over per-rank ``.vtu`` pieces (as a distributed run writes them) reads
+    back like the serial file: the same points and arrays, in the order of ``id``."""
+    from mpsflow.io.vtk import write_pvtu
+
+    rng = np.random.default_rng(3)
+    n = 50
+    pos = rng.random((n, 2))
+    arrays = {"id": np.arange(n, dtype=np.int64), "velocity": rng.random((n, 2)),
+              "pressure": rng.random(n), "kind": np.zeros(n, np.int32)}
+    owner = rng.integers(0, 3, n)
+    pieces = []
+    for rank in range(3):
+        mine = np.flatnonzero(owner == rank)[::-1]  # any order inside a piece
+        name = f"particles_000001_{rank}.vtu"
+        write_vtu(tmp_path / name, pos[mine], {k: v[mine] for k, v in arrays.items()},
+                  {"time": 0.5, "step": 7})
+        pieces.append(name)
+    write_vtu(tmp_path / "empty.vtu", pos[:0], {k: v[:0] for k, v in arrays.items()})
+    write_pvtu(tmp_path / "particles_000001.pvtu", pieces + ["empty.vtu"],
+               {k: v[:0] for k, v in arrays.items()})
+    points, data, fields = read_vtu(tmp_path / "particles_000001.pvtu")
+    assert np.array_equal(points[:, :2], pos) and np.all(points[:, 2] == 0.0)
+    assert np.array_equal(data["id"], arrays["id"])
+    assert np.array_equal(data["velocity"][:, :2], arrays["velocity"])
+    assert np.array_equal(data["pressure"], arrays["pressure"])
+    assert fields == {"time": 0.5, "step": 7}
+    text = (tmp_path / "particles_000001.pvtu").read_text()
+    assert '<PDataArray type="Float64" Name="velocity" NumberOfComponents="3"/>' in text
+    assert text.count("<Piece Source=") == 4

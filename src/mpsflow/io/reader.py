@@ -12,7 +12,7 @@ from xml.etree import ElementTree as ET
 import meshio.vtu
 import numpy as np
 
-from .vtk import FieldValue, PvdSeries, read_field_data
+from .vtk import FieldValue, PvdSeries, pvtu_pieces, read_field_data
 
 
 class OutputFolderError(Exception):
@@ -53,6 +53,10 @@ def read_vtu(
 ) -> tuple[np.ndarray, dict[str, np.ndarray], dict[str, FieldValue]]:
     """``(points (N, 3), point_data, field_data)`` of one snapshot.
 
+    A ``.pvtu`` (an output written in pieces, one per rank) comes back as one data set:
+    its pieces joined and, when they carry the point array ``id`` (the particle's index),
+    in the order of ``id``, as a serial run writes them.
+
     Vectors come back with 3 components (z = 0 in 2D runs).  ``field_data`` is exactly what
     was written (strings included) for files from :func:`~mpsflow.io.vtk.write_vtu`, and the
     one-value ``FieldData`` arrays of other VTU files.
@@ -60,6 +64,8 @@ def read_vtu(
     path = Path(path)
     if not path.is_file():
         raise OutputFolderError(f"{path}: no such VTU file")
+    if path.suffix == ".pvtu":
+        return _read_pieces(path)
     try:
         fields = read_field_data(path)
         empty = _read_empty(path)
@@ -89,3 +95,22 @@ def _read_empty(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray]] | None:
         shape = (0, components) if "NumberOfComponents" in array.attrib else (0,)
         point_data[array.get("Name", "")] = np.zeros(shape, dtype=dtype)
     return np.zeros((0, 3)), point_data
+
+
+def _read_pieces(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray], dict[str, FieldValue]]:
+    try:
+        pieces = pvtu_pieces(path)
+    except (ET.ParseError, ValueError) as exc:
+        raise OutputFolderError(f"{path}: not a readable PVTU file: {exc}") from None
+    if not pieces:
+        raise OutputFolderError(f"{path}: a PVTU file without pieces")
+    parts = [read_vtu(piece) for piece in pieces]
+    points = np.concatenate([pts for pts, _, _ in parts])
+    names = parts[0][1].keys()
+    data = {name: np.concatenate([arrays[name] for _, arrays, _ in parts]) for name in names}
+    fields = next((f for _, _, f in parts if f), {})
+    if "id" in data:
+        order = np.argsort(data["id"], kind="stable")
+        points = points[order]
+        data = {name: values[order] for name, values in data.items()}
+    return points, data, fields

@@ -167,6 +167,46 @@ def write_vtu(
     return atomic_write(path, write)
 
 
+def write_pvtu(
+    path: str | os.PathLike[str],
+    pieces: list[str],
+    point_data: Mapping[str, np.ndarray],
+) -> Path:
+    """Write the ``.pvtu`` index of an output written in pieces (one ``.vtu`` per rank,
+    named relative to ``path``'s folder), atomically; ParaView opens it as one data set.
+
+    ``point_data`` is any one piece's arrays (it may hold no points): their names, types
+    and component counts, as :func:`write_vtu` writes them, describe every piece.
+    """
+    rows = []
+    for name, values in point_data.items():
+        values = _vtk_array(_as_3d(values, np.asarray(values).shape[0], name))
+        comps = f' NumberOfComponents="{values.shape[1]}"' if values.ndim == 2 else ""
+        vtk_type = _VTK_TYPES[values.dtype.newbyteorder("=")]
+        rows.append(f'<PDataArray type="{vtk_type}" Name={quoteattr(name)}{comps}/>')
+    text = "\n".join([
+        '<?xml version="1.0"?>',
+        '<VTKFile type="PUnstructuredGrid" version="1.0" byte_order="LittleEndian" '
+        'header_type="UInt64">',
+        '<PUnstructuredGrid GhostLevel="0">',
+        "<PPointData>", *rows, "</PPointData>",
+        '<PPoints><PDataArray type="Float64" NumberOfComponents="3"/></PPoints>',
+        *(f"<Piece Source={quoteattr(piece)}/>" for piece in pieces),
+        "</PUnstructuredGrid>", "</VTKFile>", ""])
+    atomic_write_text(path, text)
+    return Path(path)
+
+
+def pvtu_pieces(path: str | os.PathLike[str]) -> list[Path]:
+    """The piece files a ``.pvtu`` lists, as paths next to it."""
+    path = Path(path)
+    root = ET.parse(path).getroot()
+    grid = root.find("PUnstructuredGrid")
+    if root.get("type") != "PUnstructuredGrid" or grid is None:
+        raise ValueError(f"{path}: not a PUnstructuredGrid file")
+    return [path.parent / piece.get("Source", "") for piece in grid.iterfind("Piece")]
+
+
 def read_field_data(path: str | os.PathLike[str]) -> dict[str, FieldValue] | None:
     """The field data written by :func:`write_vtu` into ``path``, or None if it has none.
 
