@@ -21,8 +21,41 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from . import U
-from .operators import displacement, weight
+from .pairs import component, each_within, store
+
+
+@nb.njit(cache=True, inline="always")
+def _components(pos, i, j, period):
+    """``r_ij`` as a 3-tuple (0 beyond ``dim``)."""
+    dim = pos.shape[1]
+    return (component(pos, i, j, 0, period),
+            component(pos, i, j, 1, period) if dim > 1 else 0.0,
+            component(pos, i, j, 2, period) if dim > 2 else 0.0)
+
+
+@nb.njit(cache=True, inline="always")
+def _velocity_gradient_term(acc, data, pos, period, i, j, r2, w):
+    """``g_lm += f (u_l,j - u_l,i) x_m`` with ``f = coef w / r^2``, row-major 3 x 3."""
+    vel, coef = data
+    dim = pos.shape[1]
+    x0, x1, x2 = _components(pos, i, j, period)
+    f = coef * w / r2
+    g00, g01, g02, g10, g11, g12, g20, g21, g22 = acc
+    du = f * (vel[j, 0] - vel[i, 0])
+    g00 += du * x0
+    g01 += du * x1
+    g02 += du * x2
+    if dim > 1:
+        du = f * (vel[j, 1] - vel[i, 1])
+        g10 += du * x0
+        g11 += du * x1
+        g12 += du * x2
+    if dim > 2:
+        du = f * (vel[j, 2] - vel[i, 2])
+        g20 += du * x0
+        g21 += du * x1
+        g22 += du * x2
+    return g00, g01, g02, g10, g11, g12, g20, g21, g22
 
 
 @nb.njit(cache=True, parallel=True)
@@ -34,30 +67,18 @@ def velocity_gradient(pos, vel, offsets, indices, re, n0, period, active_i, sour
     ``vel`` are ``(N, d)`` (m, m/s); ``out`` is ``(N, d, d)`` (1/s), inactive rows zero.
     """
     n, dim = pos.shape
-    coef = dim / n0
-    re2 = re * re
+    data = (vel, dim / n0)
     for i in nb.prange(n):
         for a in range(dim):
             for b in range(dim):
                 out[i, a, b] = 0.0
         if not active_i[i]:
             continue
-        dx = np.empty(dim)
-        for k in range(U(offsets[i]), U(offsets[i + 1])):
-            j = indices[k]
-            if not source_j[j]:
-                continue
-            r2 = displacement(pos, i, j, period, dx)
-            if r2 >= re2:  # pairs in the list's skin: skip the square root
-                continue
-            w = weight(np.sqrt(r2), re)
-            if w == 0.0:
-                continue
-            f = coef * w / r2
-            for a in range(dim):
-                du = f * (vel[j, a] - vel[i, a])
-                for b in range(dim):
-                    out[i, a, b] += du * dx[b]
+        g = each_within(_velocity_gradient_term, (0.0,) * 9, data, pos, offsets, indices, i,
+                        period, re, source_j)
+        for a in range(dim):
+            for b in range(dim):
+                out[i, a, b] = g[3 * a + b]
 
 
 @nb.njit(cache=True, parallel=True)
@@ -99,6 +120,34 @@ def sps_stress(grad, active_i, cs, cv, ce, delta, tau_out, nu_t_out, k_out):
             tau_out[i, a, a] -= 2.0 / 3.0 * k
 
 
+@nb.njit(cache=True, inline="always")
+def _row_dot(tau, sign, i, j, a, x0, x1, x2):
+    """``sum_m (tau_am,j + sign tau_am,i) x_m``."""
+    dim = tau.shape[1]
+    s = 0.0
+    s += (tau[j, a, 0] + sign * tau[i, a, 0]) * x0
+    if dim > 1:
+        s += (tau[j, a, 1] + sign * tau[i, a, 1]) * x1
+    if dim > 2:
+        s += (tau[j, a, 2] + sign * tau[i, a, 2]) * x2
+    return s
+
+
+@nb.njit(cache=True, inline="always")
+def _stress_divergence_term(acc, data, pos, period, i, j, r2, w):
+    tau, sign, coef = data
+    dim = pos.shape[1]
+    x0, x1, x2 = _components(pos, i, j, period)
+    f = coef * w / r2
+    f0, f1, f2 = acc
+    f0 += f * _row_dot(tau, sign, i, j, 0, x0, x1, x2)
+    if dim > 1:
+        f1 += f * _row_dot(tau, sign, i, j, 1, x0, x1, x2)
+    if dim > 2:
+        f2 += f * _row_dot(tau, sign, i, j, 2, x0, x1, x2)
+    return f0, f1, f2
+
+
 @nb.njit(cache=True, parallel=True)
 def stress_divergence(pos, tau, offsets, indices, re, n0, period, active_i, source_j,
                       conservative, out):
@@ -117,31 +166,25 @@ def stress_divergence(pos, tau, offsets, indices, re, n0, period, active_i, sour
     ``tau`` is ``(N, d, d)`` (m^2/s^2); ``out`` is ``(N, d)`` (m/s^2), inactive rows zero.
     """
     n, dim = pos.shape
-    coef = dim / n0
-    re2 = re * re
-    sign = 1.0 if conservative else -1.0
+    data = (tau, 1.0 if conservative else -1.0, dim / n0)
     for i in nb.prange(n):
         for a in range(dim):
             out[i, a] = 0.0
         if not active_i[i]:
             continue
-        dx = np.empty(dim)
-        for k in range(U(offsets[i]), U(offsets[i + 1])):
-            j = indices[k]
-            if not source_j[j]:
-                continue
-            r2 = displacement(pos, i, j, period, dx)
-            if r2 >= re2:  # pairs in the list's skin: skip the square root
-                continue
-            w = weight(np.sqrt(r2), re)
-            if w == 0.0:
-                continue
-            f = coef * w / r2
-            for a in range(dim):
-                s = 0.0
-                for b in range(dim):
-                    s += (tau[j, a, b] + sign * tau[i, a, b]) * dx[b]
-                out[i, a] += f * s
+        acc = each_within(_stress_divergence_term, (0.0, 0.0, 0.0), data, pos, offsets,
+                          indices, i, period, re, source_j)
+        store(out, i, acc, 1.0)
+
+
+@nb.njit(cache=True, inline="always")
+def _shepard_term(acc, data, pos, period, i, j, r2, w):
+    """``values[i] += w values[j]`` (row ``i`` is no source, so it can hold the sum);
+    returns the sum of the weights."""
+    values = data[0]
+    for c in range(values.shape[1]):
+        values[i, c] += w * values[j, c]
+    return acc + w
 
 
 @nb.njit(cache=True, parallel=True)
@@ -154,28 +197,14 @@ def shepard_fill(pos, values, offsets, indices, re, period, active_i, source_j):
     rows); rows without ``active_i`` are left as they are.  No particle may be both
     active and a source, so the result does not depend on the order of evaluation.
     """
-    n, dim = pos.shape
-    nc = values.shape[1]
-    re2 = re * re
-    for i in nb.prange(n):
+    data = (values,)
+    for i in nb.prange(pos.shape[0]):
         if not active_i[i]:
             continue
-        dx = np.empty(dim)
-        acc = np.zeros(nc)
-        total = 0.0
-        for k in range(U(offsets[i]), U(offsets[i + 1])):
-            j = indices[k]
-            if not source_j[j]:
-                continue
-            r2 = displacement(pos, i, j, period, dx)
-            if r2 >= re2:  # pairs in the list's skin: skip the square root
-                continue
-            w = weight(np.sqrt(r2), re)
-            if w == 0.0:
-                continue
-            total += w
-            for c in range(nc):
-                acc[c] += w * values[j, c]
+        for c in range(values.shape[1]):
+            values[i, c] = 0.0
+        total = each_within(_shepard_term, 0.0, data, pos, offsets, indices, i, period, re,
+                            source_j)
         scale = 1.0 / total if total > 0.0 else 0.0
-        for c in range(nc):
-            values[i, c] = acc[c] * scale
+        for c in range(values.shape[1]):
+            values[i, c] *= scale

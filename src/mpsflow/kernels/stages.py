@@ -12,8 +12,13 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from . import U
-from .operators import distance_sq, pair_weight
+from .pairs import each_candidate, pair_weight, vector_difference
+
+
+@nb.njit(cache=True, inline="always")
+def _viscous_term(acc, data, pos, period, i, j, r2, w):
+    vel, re, re2 = data
+    return vector_difference(acc, (vel,), pos, period, i, j, r2, pair_weight(r2, re, re2))
 
 
 @nb.njit(cache=True, parallel=True)
@@ -22,32 +27,19 @@ def explicit_acceleration(pos, vel, offsets, indices, re, coef, period, fluid, f
     """Explicit acceleration (eq. 9, explicit part), one pass.
 
     ``acc_i = coef sum_j (u_j - u_i) w(|r_ij|; re) + force_i + g`` at fluid particles
-    (``coef = nu 2d/(lambda0 n0)``, every neighbour contributing), ``acc_i = force_i``
-    elsewhere.
+    (``coef = nu 2d/(lambda0 n0)`` in 1/s, every neighbour contributing, by the select
+    of :func:`~mpsflow.kernels.pairs.each_candidate`), ``acc_i = force_i`` elsewhere.
+    ``vel``, ``force`` and ``acc`` are ``(N, dim)``, ``gravity`` ``(dim,)`` (m/s^2).
     """
     n, dim = pos.shape
-    re2 = re * re
+    data = (vel, re, re * re)
     for i in nb.prange(n):
         if not fluid[i]:
             for d in range(dim):
                 acc[i, d] = force[i, d]
             continue
-        # the sums in registers, one per direction (dim <= 3): written to ``acc`` in
-        # the loop they were stored and loaded again for every pair
-        s0 = 0.0
-        s1 = 0.0
-        s2 = 0.0
-        u0 = vel[i, 0]
-        u1 = vel[i, 1] if dim > 1 else 0.0
-        u2 = vel[i, 2] if dim > 2 else 0.0
-        for k in range(U(offsets[i]), U(offsets[i + 1])):
-            j = indices[k]
-            w = pair_weight(distance_sq(pos, i, j, period), re, re2)  # 0 outside, no branch
-            s0 += (vel[j, 0] - u0) * w
-            if dim > 1:
-                s1 += (vel[j, 1] - u1) * w
-            if dim > 2:
-                s2 += (vel[j, 2] - u2) * w
+        s0, s1, s2 = each_candidate(_viscous_term, (0.0, 0.0, 0.0), data, pos, offsets,
+                                    indices, i, period, None)
         acc[i, 0] = coef * s0 + force[i, 0] + gravity[0]
         if dim > 1:
             acc[i, 1] = coef * s1 + force[i, 1] + gravity[1]

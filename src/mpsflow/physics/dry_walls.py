@@ -21,23 +21,13 @@ from __future__ import annotations
 
 import numba as nb
 
-from ..kernels import U
-from ..kernels.operators import distance_sq
+from ..kernels.pairs import any_within
 
 
 @nb.njit(cache=True, parallel=True)
 def mark_dry_walls(pos, offsets, indices, re, period, is_wall, is_fluid, flags):
-    """``flags[i] = True`` for every wall particle ``i`` with no fluid particle closer
-    than ``re``; other entries are left as they are."""
-    re2 = re * re
+    """``flags[i] = True`` for every wall particle ``i`` with no fluid particle within
+    ``re`` (m); other entries are left as they are.  ``flags`` is ``(N,)``."""
     for i in nb.prange(pos.shape[0]):
-        if not is_wall[i]:
-            continue
-        wet = False
-        for k in range(U(offsets[i]), U(offsets[i + 1])):
-            j = indices[k]
-            if is_fluid[j] and distance_sq(pos, i, j, period) <= re2:
-                wet = True
-                break
-        if not wet:
+        if is_wall[i] and not any_within(pos, offsets, indices, i, period, re, is_fluid):
             flags[i] = True

@@ -23,7 +23,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..kernels import U
-from ..kernels.operators import distance_sq, weight
+from ..kernels.pairs import distance_sq, weight
 
 
 @nb.njit(cache=True, parallel=True)

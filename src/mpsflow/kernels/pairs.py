@@ -1,0 +1,191 @@
+"""The loop over a particle's neighbours, written once for every kernel.
+
+A kernel over particle pairs is a ``prange`` over the particles ``i`` and, inside it,
+one of the loops below over the CSR neighbour list ``indices[offsets[i]:offsets[i + 1]]``
+of :mod:`mpsflow.neighbors`.  The loop owns what every kernel shares: the unsigned
+counter, the neighbour mask ``source_j``, the minimum image (``period[d] > 0``), the
+radius test and the weight.  What the kernel computes is a *pair term*, a small
+``inline="always"`` function that takes the sums so far and returns them updated::
+
+    term(acc, data, pos, period, i, j, r2, w) -> acc
+
+``acc`` is a number or a tuple of numbers (the sums in registers, one per component;
+no array is allocated per particle), ``data`` a tuple of the kernel's arrays and
+numbers, ``r2 = |r_ij|^2`` and ``w = w(|r_ij|; re)``.  The term sees the pairs in the
+order of the list, so each kernel keeps the summation order it had when it had a loop
+of its own, and its results are the same to the bit.
+
+Two loops, for two kinds of kernels:
+
+- :func:`each_within` calls the term only for pairs inside the radius, ``0 < r2 <= re^2``
+  (a branch per candidate);
+- :func:`each_candidate` calls it for every candidate of the list (no branch); the term
+  takes the weight from :func:`pair_weight`, a select that gives 0 outside the radius.
+  Adding ``0.0`` to a sum that started at ``+0.0`` leaves it unchanged, so both loops
+  give the same bits; which is faster depends on the kernel (docs/performance.md,
+  *Selects instead of branches*).
+
+:func:`any_within` is the loop of a yes/no question, which stops at the first pair.
+
+``source_j`` is ``None`` (every neighbour), a boolean array (the ``j`` with
+``source_j[j]``), an integer array (the ``j`` with ``source_j[j] >= 0``, such as a row
+number that is -1 for particles without one) or a pair of boolean arrays (the ``j`` in
+either).  numba picks the test when it compiles the kernel, so ``None`` costs nothing.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+from numba import types
+from numba.extending import overload
+
+from . import U
+
+
+@nb.njit(cache=True, inline="always")
+def weight(r, re):
+    """Kernel ``w(r; re) = re/r - 1`` for ``0 < r <= re``, else 0 (eq. 7)."""
+    if r <= 0.0 or r > re:
+        return 0.0
+    return re / r - 1.0
+
+
+@nb.njit(cache=True, inline="always")
+def pair_weight(r2, re, re2):
+    """The weight of a candidate pair at squared distance ``r2``: ``re / sqrt(r2) - 1``
+    where ``0 < r2 <= re2``, else 0, chosen by a select, not a branch.
+
+    Which candidates of a neighbour list lie inside the radius follows no pattern once
+    the particles have left their initial lattice, and a branch on it is mispredicted
+    for a good share of them (docs/performance.md).  A coincident pair (``r2 = 0``) is
+    outside."""
+    q = r2 if r2 > 0.0 else 4.0 * re2
+    w = re / np.sqrt(q) - 1.0
+    return w if q <= re2 else 0.0
+
+
+@nb.njit(cache=True, inline="always")
+def component(pos, i, j, d, period):
+    """Component ``d`` of ``r_j - r_i`` with the minimum image in a periodic direction
+    (``period[d] > 0``, the period's length)."""
+    dx = pos[j, d] - pos[i, d]
+    if period[d] > 0.0:
+        dx -= period[d] * np.round(dx / period[d])
+    return dx
+
+
+@nb.njit(cache=True, inline="always")
+def distance_sq(pos, i, j, period):
+    """``|r_j - r_i|^2`` with the minimum image.
+
+    Without periodic directions, 2D and 3D take a branch of their own with the
+    components written out: the test is the same for every pair of a kernel's loop, so
+    the compiler moves it out of the loop, and the loop over the dimensions is gone
+    (docs/performance.md).  The sum is formed in the same order, so the results are the
+    same to the bit."""
+    dim = pos.shape[1]
+    if dim == 2 and period[0] == 0.0 and period[1] == 0.0:
+        dx = pos[j, 0] - pos[i, 0]
+        dy = pos[j, 1] - pos[i, 1]
+        return dx * dx + dy * dy
+    if dim == 3 and period[0] == 0.0 and period[1] == 0.0 and period[2] == 0.0:
+        dx = pos[j, 0] - pos[i, 0]
+        dy = pos[j, 1] - pos[i, 1]
+        dz = pos[j, 2] - pos[i, 2]
+        return dx * dx + dy * dy + dz * dz
+    r2 = 0.0
+    for d in range(dim):
+        dx = component(pos, i, j, d, period)
+        r2 += dx * dx
+    return r2
+
+
+@nb.njit(cache=True, inline="always")
+def inside(r2, re2):
+    """Whether a pair at squared distance ``r2`` lies inside the radius, ``0 < r2 <= re2``
+    (as a value, for branch-free counts)."""
+    return (r2 > 0.0) & (r2 <= re2)
+
+
+def takes(source_j, j):
+    """Whether neighbour ``j`` contributes (see the module docstring)."""
+    raise NotImplementedError  # compiled only, through the overload below
+
+
+@overload(takes, inline="always")
+def _takes(source_j, j):
+    if isinstance(source_j, types.NoneType):
+        return lambda source_j, j: True
+    if isinstance(source_j, types.BaseTuple):
+        return lambda source_j, j: source_j[0][j] or source_j[1][j]
+    if isinstance(source_j.dtype, types.Boolean):
+        return lambda source_j, j: source_j[j]
+    return lambda source_j, j: source_j[j] >= 0
+
+
+@nb.njit(cache=True, inline="always")
+def each_within(term, acc, data, pos, offsets, indices, i, period, re, source_j):
+    """``acc`` after ``term`` over the neighbours ``j`` of ``i`` with ``source_j`` and
+    ``0 < |r_ij|^2 <= re^2``, in the order of the list; ``w = re/|r_ij| - 1``."""
+    re2 = re * re
+    for k in range(U(offsets[i]), U(offsets[i + 1])):
+        j = indices[k]
+        if not takes(source_j, j):
+            continue
+        r2 = distance_sq(pos, i, j, period)
+        if not inside(r2, re2):
+            continue
+        acc = term(acc, data, pos, period, i, j, r2, re / np.sqrt(r2) - 1.0)
+    return acc
+
+
+@nb.njit(cache=True, inline="always")
+def each_candidate(term, acc, data, pos, offsets, indices, i, period, source_j):
+    """``acc`` after ``term`` over every neighbour ``j`` of ``i`` with ``source_j``,
+    inside the radius or not, in the order of the list; the term is called with
+    ``w = 0`` and takes its weight from :func:`pair_weight` (``r2`` may be 0)."""
+    for k in range(U(offsets[i]), U(offsets[i + 1])):
+        j = indices[k]
+        if not takes(source_j, j):
+            continue
+        acc = term(acc, data, pos, period, i, j, distance_sq(pos, i, j, period), 0.0)
+    return acc
+
+
+@nb.njit(cache=True, inline="always")
+def any_within(pos, offsets, indices, i, period, re, source_j):
+    """Whether ``i`` has a neighbour ``j`` with ``source_j`` and ``|r_ij| <= re``
+    (a coincident one included); stops at the first."""
+    re2 = re * re
+    for k in range(U(offsets[i]), U(offsets[i + 1])):
+        j = indices[k]
+        if takes(source_j, j) and distance_sq(pos, i, j, period) <= re2:
+            return True
+    return False
+
+
+@nb.njit(cache=True, inline="always")
+def vector_difference(acc, data, pos, period, i, j, r2, w):
+    """Pair term ``(s_0, s_1, s_2) += (u_j - u_i) w`` (components beyond ``dim`` stay
+    0); ``data = (u,)``, ``u`` ``(N, dim)``."""
+    u = data[0]
+    dim = u.shape[1]
+    s0, s1, s2 = acc
+    s0 += (u[j, 0] - u[i, 0]) * w
+    if dim > 1:
+        s1 += (u[j, 1] - u[i, 1]) * w
+    if dim > 2:
+        s2 += (u[j, 2] - u[i, 2]) * w
+    return s0, s1, s2
+
+
+@nb.njit(cache=True, inline="always")
+def store(out, i, acc, scale):
+    """``out[i, d] = scale * acc[d]`` for ``d < out.shape[1]`` (``acc`` a 3-tuple)."""
+    dim = out.shape[1]
+    out[i, 0] = scale * acc[0]
+    if dim > 1:
+        out[i, 1] = scale * acc[1]
+    if dim > 2:
+        out[i, 2] = scale * acc[2]
