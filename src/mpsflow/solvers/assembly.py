@@ -23,24 +23,61 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..kernels import U
-from ..kernels.pairs import distance_sq, weight
+from ..kernels.pairs import each_candidate, each_within, inside
+
+
+@nb.njit(cache=True, inline="always")
+def _count_term(acc, data, pos, period, i, j, r2, w):
+    """Counts an unknown neighbour inside the radius, without a branch (which the
+    count's loop over every candidate needs: docs/performance.md)."""
+    row_of, dirichlet, re2 = data
+    unknown = (row_of[j] >= 0) & (not dirichlet[j])
+    return acc + (unknown & inside(r2, re2))
 
 
 @nb.njit(cache=True, parallel=True)
 def _count(pos, offsets, indices, re, period, row_of, dirichlet, counts):
-    n = pos.shape[0]
-    re2 = re * re
-    for i in nb.prange(n):
+    """``counts[r + 1]``: the length of row ``r`` (its diagonal and the unknown neighbours
+    inside ``re``)."""
+    data = (row_of, dirichlet, re * re)
+    for i in nb.prange(pos.shape[0]):
         r = row_of[i]
         if r < 0:
             continue
         c = 1
         if not dirichlet[i]:
-            for k in range(offsets[i], offsets[i + 1]):  # branch-free: 2.5 times faster
-                j = indices[k]
-                unknown = (row_of[j] >= 0) & (not dirichlet[j])
-                c += unknown & (distance_sq(pos, i, j, period) < re2)
+            c = each_candidate(_count_term, c, data, pos, offsets, indices, i, period, None)
         counts[r + 1] = c
+
+
+@nb.njit(cache=True)
+def _row_term(acc, data, pos, period, i, j, r2, w):
+    """Adds neighbour ``j`` to the row of particle ``i``: its coefficient to the
+    diagonal and, if ``j`` is an unknown, ``-coef w`` at column ``row_of[j]``, with the
+    diagonal's slot kept before the first neighbour of higher index.  ``acc`` is
+    ``(diagonal, its slot or -1, next slot, last neighbour)``; slots at or past the
+    row's end ``stops[row]`` are not written.
+
+    Not inlined by numba (``inline="always"``), unlike the other pair terms: inlined,
+    this term (the only one that writes into arrays at positions of its own) gave wrong
+    values in the fill's ``prange``; compiled as a function of its own it gives the rows
+    of the loop it replaced, to the bit."""
+    row_of, dirichlet, coef_lap, stops, cols, vals, unsorted = data
+    row = row_of[i]
+    diagonal, slot, nxt, prev = acc
+    coefficient = coef_lap * w
+    diagonal += coefficient
+    if dirichlet[j]:
+        return diagonal, slot, nxt, prev
+    if slot < 0 and j > i:
+        slot = nxt
+        nxt += 1
+    if j < prev:
+        unsorted[row] = True
+    if nxt < stops[row]:
+        cols[U(nxt)] = row_of[j]
+        vals[U(nxt)] = -coefficient
+    return diagonal, slot, nxt + 1, np.int64(j)
 
 
 @nb.njit(cache=True, parallel=True)
@@ -52,7 +89,7 @@ def _fill(pos, offsets, indices, re, period, row_of, dirichlet, number_density, 
     is set for a row that is not).  Only the particles ``visit`` (all with a row, or
     some) are done.  Row ``r`` goes to ``starts[r]:stops[r]`` and its length to
     ``lengths[r]``, -1 if it did not fit (the rest of that row is not written)."""
-    re2 = re * re
+    data = (row_of, dirichlet, coef_lap, stops, cols, vals, unsorted)
     for v in nb.prange(visit.shape[0]):
         i = visit[v]
         r = row_of[i]
@@ -68,31 +105,9 @@ def _fill(pos, offsets, indices, re, period, row_of, dirichlet, number_density, 
             lengths[r] = 1 if stop > start else -1
             rhs[r] = 0.0
             continue
-        diag = diag_shift
-        at = -1
-        p = start
-        last = -1
-        for k in range(U(offsets[i]), U(offsets[i + 1])):
-            j = indices[k]
-            if row_of[j] < 0:
-                continue
-            r2 = distance_sq(pos, i, j, period)
-            if r2 >= re2:
-                continue
-            a = coef_lap * weight(np.sqrt(r2), re)
-            diag += a
-            if dirichlet[j]:
-                continue
-            if at < 0 and j > i:
-                at = p
-                p += 1
-            if j < last:
-                unsorted[r] = True
-            last = j
-            if p < stop:
-                cols[U(p)] = row_of[j]
-                vals[U(p)] = -a
-            p += 1
+        diag, at, p, _ = each_within(_row_term, (diag_shift, np.int64(-1), start,
+                                                 np.int64(-1)),
+                                     data, pos, offsets, indices, i, period, re, row_of)
         if at < 0:
             at = p
             p += 1
