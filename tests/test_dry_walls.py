@@ -1,7 +1,7 @@
 """Dry walls (``mpsflow.physics.dry_walls``): wall particles with no fluid particle within
 the Laplacian radius carry no pressure source.
 
-Checked here: the marking against a brute-force distance test, in 2D and 3D and across a
+Checked here: the marking against its NumPy twin (``kernels/reference.py``), in 2D and 3D and across a
 periodic boundary.  The effect on the jet (the pipe walls a piston
 leaves behind were pressure sinks that slowed the jet at the nozzle by 20 %) is checked by
 the reduced jet run in ``test_jet.py``.
@@ -10,6 +10,7 @@ the reduced jet run in ``test_jet.py``.
 import numpy as np
 import pytest
 
+from mpsflow.kernels import reference as ref
 from mpsflow.neighbors import build_pairs
 from mpsflow.physics.dry_walls import mark_dry_walls
 
@@ -30,12 +31,7 @@ def test_marking_matches_brute_force(dim, periodic):
     offsets, indices = build_pairs(pos, re, period=period)
     flags = np.zeros(n, dtype=bool)
     mark_dry_walls(pos, offsets, indices, re, period, kind_wall, fluid, flags)
-    d = pos[:, None, :] - pos[None, :, :]
-    if periodic:
-        d[..., 0] -= box * np.round(d[..., 0] / box)
-    near = (d**2).sum(-1) <= re * re
-    wet = (near & fluid[None, :]).any(axis=1)
-    expected = kind_wall & ~wet
+    expected = ref.dry_walls(pos, re, kind_wall, fluid, period)
     assert 0 < expected.sum() < kind_wall.sum()  # both kinds present
     assert np.array_equal(flags, expected)
 

@@ -123,6 +123,57 @@ def test_kernels_match_numpy_reference(dim, periodic, rng):
 
 @pytest.mark.parametrize("dim", [2, 3])
 @pytest.mark.parametrize("periodic", [False, True])
+def test_laplacian_and_divergence_match_numpy_reference(dim, periodic, rng):
+    """Scalar Laplacian and velocity divergence against their twins.  The twins add the
+    pair terms in another order (NumPy's pairwise sums), so they agree to round-off:
+    1e-11 relative, 1e-12 absolute for sums of order one."""
+    n = 300
+    pos, box, period = random_cloud(rng, n, dim, periodic)
+    re, n0, lam = 1.1, 4.2, 0.6
+    offsets, indices = build_pairs(pos, re, period, np.zeros(dim))
+    phi = rng.standard_normal(n)
+    u = rng.standard_normal((n, dim))
+    active = rng.random(n) < 0.7
+    source = rng.random(n) < 0.8
+    tol = dict(rtol=1e-11, atol=1e-12)
+
+    lap = np.empty(n)
+    ops.scalar_laplacian(pos, phi, offsets, indices, re, n0, lam, period, active, source, lap)
+    assert np.allclose(lap, ref.scalar_laplacian(pos, phi, re, n0, lam, active, source,
+                                                 period), **tol)
+    div = np.empty(n)
+    ops.vector_divergence(pos, u, offsets, indices, re, n0, period, active, source, div)
+    assert np.allclose(div, ref.vector_divergence(pos, u, re, n0, active, source, period),
+                       **tol)
+    assert np.all(lap[~active] == 0.0) and np.all(div[~active] == 0.0)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize("periodic", [False, True])
+def test_collision_matches_numpy_reference(dim, periodic, rng):
+    """The collision correction against its twin on a cloud dense enough that most
+    moving particles have a close pair.  Each velocity change is a sum of a few terms
+    computed with the operations grouped differently (``(u . r)/r`` against
+    ``u . (r/r)``): 1e-12 relative."""
+    n = 300
+    pos, box, period = random_cloud(rng, n, dim, periodic)
+    distance, restitution = 0.45, 0.2
+    offsets, indices = build_pairs(pos, distance, period, np.zeros(dim))
+    vel = rng.standard_normal((n, dim))
+    moving = rng.random(n) < 0.6
+    solid = ~moving & (rng.random(n) < 0.5)  # the rest take no part
+    mass = 1.0 + rng.random(n)
+    new_vel = np.empty((n, dim))
+    ops.collision(pos, vel, offsets, indices, period, moving, solid, distance, restitution,
+                  mass, new_vel)
+    expected = ref.collision(pos, vel, moving, solid, distance, restitution, mass, period)
+    assert np.allclose(new_vel, expected, rtol=1e-12, atol=1e-12)
+    changed = np.any(new_vel != vel, axis=1)
+    assert changed.sum() > n // 20 and not np.any(changed & ~moving)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize("periodic", [False, True])
 def test_stabilized_gradient_matches_numpy_reference(dim, periodic, rng):
     n = 250
     pos, box, period = random_cloud(rng, n, dim, periodic)

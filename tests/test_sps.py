@@ -12,58 +12,11 @@ from mpsflow.physics.sps import SPS, Laminar
 CLOSURE = SPS()
 
 
-# --- plain NumPy twins of the kernels (brute force over all pairs) -------------------------
-
-
-def _pair_factor(pos, re, n0, source, period):
-    w, dx = ref.weights(pos, re, period)
-    w = w * source[None, :]
-    r2 = (dx * dx).sum(axis=-1)
-    np.fill_diagonal(r2, 1.0)
-    return (pos.shape[1] / n0) * w / r2, dx
-
-
-def sps_reference_gradient(pos, vel, re, n0, active, source, period):
-    f, dx = _pair_factor(pos, re, n0, source, period)
-    du = vel[None, :, :] - vel[:, None, :]
-    g = np.einsum("ij,ijl,ijm->ilm", f, du, dx)
-    g[~active] = 0.0
-    return g
-
-
-def sps_reference_stress(g, active, cs, cv, ce, delta):
-    s2 = g + g.transpose(0, 2, 1)  # 2 S
-    pr = 0.5 * (s2 * s2).sum(axis=(1, 2))
-    nu_t = (cs * delta) ** 2 * np.sqrt(pr)
-    k = cv / ce * delta**2 * pr
-    tau = nu_t[:, None, None] * s2 - 2.0 / 3.0 * k[:, None, None] * np.eye(g.shape[1])
-    tau[~active], nu_t[~active], k[~active] = 0.0, 0.0, 0.0
-    return tau, nu_t, k
-
-
-def sps_reference_divergence(pos, tau, re, n0, active, source, conservative, period):
-    f, dx = _pair_factor(pos, re, n0, source, period)
-    sign = 1.0 if conservative else -1.0
-    pair = tau[None, :, :, :] + sign * tau[:, None, :, :]
-    out = np.einsum("ij,ijlm,ijm->il", f, pair, dx)
-    out[~active] = 0.0
-    return out
-
-
-def sps_reference_fill(pos, values, re, active, source, period):
-    w, _ = ref.weights(pos, re, period)
-    w = w * source[None, :]
-    total = w.sum(axis=1)
-    filled = (w @ values) / np.where(total > 0, total, 1.0)[:, None]
-    out = values.copy()
-    out[active] = filled[active]
-    return out
-
-
 @pytest.mark.parametrize("dim", [2, 3])
 @pytest.mark.parametrize("periodic", [False, True])
 def test_kernels_match_numpy_reference(dim, periodic, rng):
-    # the kernels do the same sums in another order: agreement to round-off (1e-11)
+    # the twins (kernels/reference.py) do the same sums in another order (NumPy's
+    # pairwise sums, einsum): agreement to round-off, 1e-11 relative
     n = 300
     pos, box, period = random_cloud(rng, n, dim, periodic)
     pos[-1] = box * 0.5
@@ -78,13 +31,13 @@ def test_kernels_match_numpy_reference(dim, periodic, rng):
 
     g = np.empty((n, dim, dim))
     kern.velocity_gradient(pos, vel, offsets, indices, re, n0, period, active, source, g)
-    assert np.allclose(g, sps_reference_gradient(pos, vel, re, n0, active, source, period),
+    assert np.allclose(g, ref.velocity_gradient(pos, vel, re, n0, active, source, period),
                        **tol)
     assert np.all(g[-1] == 0.0)
 
     tau, nu_t, k = np.empty_like(g), np.empty(n), np.empty(n)
     kern.sps_stress(g, active, 0.15, 0.08, 1.0, 0.7, tau, nu_t, k)
-    for mine, theirs in zip((tau, nu_t, k), sps_reference_stress(g, active, 0.15, 0.08, 1.0,
+    for mine, theirs in zip((tau, nu_t, k), ref.sps_stress(g, active, 0.15, 0.08, 1.0,
                                                                  0.7), strict=True):
         assert np.allclose(mine, theirs, **tol)
 
@@ -92,13 +45,13 @@ def test_kernels_match_numpy_reference(dim, periodic, rng):
         f = np.empty((n, dim))
         kern.stress_divergence(pos, tau, offsets, indices, re, n0, period, active, source,
                                conservative, f)
-        expected = sps_reference_divergence(pos, tau, re, n0, active, source, conservative,
+        expected = ref.stress_divergence(pos, tau, re, n0, active, source, conservative,
                                             period)
         assert np.allclose(f, expected, **tol)
         assert np.all(np.isfinite(f)) and np.all(f[-1] == 0.0)
 
     values = rng.standard_normal((n, dim * dim))
-    expected = sps_reference_fill(pos, values, re, ~source, source, period)
+    expected = ref.shepard_fill(pos, values, re, ~source, source, period)
     kern.shepard_fill(pos, values, offsets, indices, re, period, ~source, source)
     assert np.allclose(values, expected, **tol)
 
@@ -183,7 +136,7 @@ def _analytic_force(pos, wave, delta, h=1e-4):
 
     def tau(p):
         g = _field(p, wave)[1]
-        return sps_reference_stress(g, np.ones(len(p), bool), 0.15, 0.08, 1.0, delta)[0]
+        return ref.sps_stress(g, np.ones(len(p), bool), 0.15, 0.08, 1.0, delta)[0]
 
     force = np.zeros_like(pos)
     for m in range(2):

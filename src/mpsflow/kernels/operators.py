@@ -41,12 +41,12 @@ def _gradient_term(acc, data, pos, period, i, j, r2, w):
     g0, g1, g2, v0, v1, v2, phi_hat = acc
     if w <= 0.0:
         return acc
-    phi = data[0]
     dim = pos.shape[1]
-    if phi[j] < phi_hat:
-        phi_hat = phi[j]
+    phi_j = data[0][j]
+    if phi_j < phi_hat:
+        phi_hat = phi_j
     f = w / r2
-    fd = f * (phi[j] - phi[i])
+    fd = f * (phi_j - data[0][i])
     dx = component(pos, i, j, 0, period)
     g0 += fd * dx
     v0 += f * dx
@@ -115,8 +115,7 @@ def vector_laplacian(pos, u, offsets, indices, re, n0, lambda0, period, active_i
 
 @nb.njit(cache=True, inline="always")
 def _scalar_difference(acc, data, pos, period, i, j, r2, w):
-    phi = data[0]
-    return acc + (phi[j] - phi[i]) * w
+    return acc + (data[0][j] - data[0][i]) * w
 
 
 @nb.njit(cache=True, parallel=True)
@@ -138,17 +137,16 @@ def scalar_laplacian(pos, phi, offsets, indices, re, n0, lambda0, period, active
 @nb.njit(cache=True, inline="always")
 def _collision_term(acc, data, pos, period, i, j, r2, w):
     """The velocity change of ``i`` from an approaching ``j``."""
-    vel, mass, restitution = data
     dim = pos.shape[1]
     r = np.sqrt(r2)
     approach = 0.0
     for d in range(dim):
-        approach += (vel[i, d] - vel[j, d]) * component(pos, i, j, d, period) / r
+        approach += (data[0][i, d] - data[0][j, d]) * component(pos, i, j, d, period) / r
     if approach <= 0.0:
         return acc
-    mi = mass[i]
-    mj = mass[j]
-    impulse = (1.0 + restitution) * approach * mi * mj / (mi + mj)
+    mi = data[1][i]
+    mj = data[1][j]
+    impulse = (1.0 + data[2]) * approach * mi * mj / (mi + mj)
     a0, a1, a2 = acc
     a0 -= impulse / mi * component(pos, i, j, 0, period) / r
     if dim > 1:
@@ -201,10 +199,9 @@ def lattice_reference(dim: int, re: float, d0: float = 1.0) -> tuple[float, floa
 
 @nb.njit(cache=True, inline="always")
 def _divergence_term(acc, data, pos, period, i, j, r2, w):
-    u = data[0]
     dot = 0.0
     for d in range(pos.shape[1]):
-        dot += (u[j, d] - u[i, d]) * component(pos, i, j, d, period)
+        dot += (data[0][j, d] - data[0][i, d]) * component(pos, i, j, d, period)
     return acc + dot * w / r2
 
 
@@ -229,29 +226,29 @@ def vector_divergence(pos, u, offsets, indices, re, n0, period, active_i, source
 
 @nb.njit(cache=True, inline="always")
 def _minimum_term(acc, data, pos, period, i, j, r2, w):
-    phi = data[0]
-    return phi[j] if phi[j] < acc else acc
+    phi_j = data[0][j]
+    return phi_j if phi_j < acc else acc
 
 
 @nb.njit(cache=True, inline="always")
 def _stabilized_term(acc, data, pos, period, i, j, r2, w):
     """The corrected difference (``g``, ``m``) of a ``source_j`` neighbour and the
     repulsion (``s``) of a ``stabilizer_j`` one."""
-    phi, source_j, stabilizer_j, coef, re_stabilizer, phi_hat = data
+    coef, re_stabilizer, phi_hat = data[3], data[4], data[5]
     dim = pos.shape[1]
     (g0, g1, g2, s0, s1, s2,
      m00, m01, m02, m10, m11, m12, m20, m21, m22) = acc
     x0 = component(pos, i, j, 0, period)
     x1 = component(pos, i, j, 1, period) if dim > 1 else 0.0
     x2 = component(pos, i, j, 2, period) if dim > 2 else 0.0
-    if stabilizer_j[j]:
-        fs = coef * (phi[i] - phi_hat) * weight(np.sqrt(r2), re_stabilizer) / r2
+    if data[2][j]:
+        fs = coef * (data[0][i] - phi_hat) * weight(np.sqrt(r2), re_stabilizer) / r2
         s0 += fs * x0
         s1 += fs * x1
         s2 += fs * x2
-    if source_j[j]:
+    if data[1][j]:
         f = coef * w / r2
-        df = f * (phi[j] - phi[i])
+        df = f * (data[0][j] - data[0][i])
         g0 += df * x0
         g1 += df * x1
         g2 += df * x2

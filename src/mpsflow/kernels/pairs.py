@@ -11,7 +11,9 @@ radius test and the weight.  What the kernel computes is a *pair term*, a small
 
 ``acc`` is a number or a tuple of numbers (the sums in registers, one per component;
 no array is allocated per particle), ``data`` a tuple of the kernel's arrays and
-numbers, ``r2 = |r_ij|^2`` and ``w = w(|r_ij|; re)``.  The term sees the pairs in the
+numbers (a term reads an array where it uses it, ``data[0][j, d]``: an array taken out
+of the tuple into a name of its own is reference-counted at every pair, an atomic
+increment and decrement, which made the explicit acceleration 1.5 times slower), ``r2 = |r_ij|^2`` and ``w = w(|r_ij|; re)``.  The term sees the pairs in the
 order of the list, so each kernel keeps the summation order it had when it had a loop
 of its own, and its results are the same to the bit.
 
@@ -168,15 +170,14 @@ def any_within(pos, offsets, indices, i, period, re, source_j):
 @nb.njit(cache=True, inline="always")
 def vector_difference(acc, data, pos, period, i, j, r2, w):
     """Pair term ``(s_0, s_1, s_2) += (u_j - u_i) w`` (components beyond ``dim`` stay
-    0); ``data = (u,)``, ``u`` ``(N, dim)``."""
-    u = data[0]
-    dim = u.shape[1]
+    0); ``data[0]`` is ``u``, ``(N, dim)``."""
+    dim = pos.shape[1]
     s0, s1, s2 = acc
-    s0 += (u[j, 0] - u[i, 0]) * w
+    s0 += (data[0][j, 0] - data[0][i, 0]) * w
     if dim > 1:
-        s1 += (u[j, 1] - u[i, 1]) * w
+        s1 += (data[0][j, 1] - data[0][i, 1]) * w
     if dim > 2:
-        s2 += (u[j, 2] - u[i, 2]) * w
+        s2 += (data[0][j, 2] - data[0][i, 2]) * w
     return s0, s1, s2
 
 

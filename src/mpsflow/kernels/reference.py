@@ -110,3 +110,127 @@ def pressure_correction(pos, vel, gradient, active, factor, dt):
     """``(r, u)`` after ``du = factor grad``, ``u += du``, ``r += dt du`` where ``active``."""
     du = np.where(active[:, None], factor * gradient, 0.0)
     return pos + dt * du, vel + du
+
+
+def move_to_velocity(pos, vel, new_vel, active, dt):
+    """``(r, u)`` after ``r += dt (u_new - u)``, ``u = u_new`` where ``active``."""
+    step = np.where(active[:, None], new_vel - vel, 0.0)
+    return pos + dt * step, np.where(active[:, None], new_vel, vel)
+
+
+def _pair_factor(pos, re, n0, source_j, period):
+    """``((d/n0) w_ij / |r_ij|^2 [source_j], D)``, zero on the diagonal."""
+    w, dx = weights(pos, re, period)
+    w = w * source_j[None, :]
+    r2 = (dx * dx).sum(axis=-1)
+    np.fill_diagonal(r2, 1.0)
+    return (pos.shape[1] / n0) * w / r2, dx
+
+
+def scalar_laplacian(pos, phi, re, n0, lambda0, active_i, source_j, period=None):
+    """``(2d/(lambda0 n0)) sum_j (phi_j - phi_i) w`` where ``active_i``, else 0."""
+    dim = pos.shape[1]
+    w, _ = weights(pos, re, period)
+    w = w * source_j[None, :]
+    lap = (2 * dim / (lambda0 * n0)) * (w * (phi[None, :] - phi[:, None])).sum(axis=1)
+    return np.where(active_i, lap, 0.0)
+
+
+def vector_divergence(pos, u, re, n0, active_i, source_j, period=None):
+    """``(d/n0) sum_j (u_j - u_i) . r_ij / |r_ij|^2 w`` where ``active_i``, else 0."""
+    f, dx = _pair_factor(pos, re, n0, source_j, period)
+    div = (f * ((u[None, :, :] - u[:, None, :]) * dx).sum(axis=-1)).sum(axis=1)
+    return np.where(active_i, div, 0.0)
+
+
+def collision(pos, vel, moving, solid, distance, restitution, mass, period=None):
+    """New velocities after the collision correction: every ``moving`` ``i`` less
+    ``(1 + e) v_n m_j / (m_i + m_j) e_ij`` for each ``j`` (``moving`` or ``solid``) with
+    ``0 < |r_ij| <= distance`` that approaches it (``v_n = (u_i - u_j) . e_ij > 0``,
+    ``e_ij = r_ij / |r_ij|``); the others keep ``vel``."""
+    dx = pair_displacements(pos, period)
+    r = np.sqrt((dx * dx).sum(axis=-1))
+    e = dx / np.where(r > 0, r, 1.0)[..., None]
+    approach = ((vel[:, None, :] - vel[None, :, :]) * e).sum(axis=-1)
+    hit = (r > 0) & (r <= distance) & (moving | solid)[None, :] & (approach > 0)
+    mi, mj = mass[:, None], mass[None, :]
+    impulse = np.where(hit, (1.0 + restitution) * approach * mj / (mi + mj), 0.0)
+    new = vel - (impulse[..., None] * e).sum(axis=1)
+    return np.where(moving[:, None], new, vel)
+
+
+def velocity_gradient(pos, vel, re, n0, active_i, source_j, period=None):
+    """``g[i, l, m] = (d/n0) sum_j (u_l,j - u_l,i) x_m,ij / |r_ij|^2 w`` (eq. 22)."""
+    f, dx = _pair_factor(pos, re, n0, source_j, period)
+    du = vel[None, :, :] - vel[:, None, :]
+    g = np.einsum("ij,ijl,ijm->ilm", f, du, dx)
+    g[~active_i] = 0.0
+    return g
+
+
+def sps_stress(g, active_i, cs, cv, ce, delta):
+    """``(tau, nu_t, k)`` of the Smagorinsky closure (eqs. 12, 19-21)."""
+    s2 = g + g.transpose(0, 2, 1)  # 2 S
+    pr = 0.5 * (s2 * s2).sum(axis=(1, 2))
+    nu_t = (cs * delta) ** 2 * np.sqrt(pr)
+    k = cv / ce * delta**2 * pr
+    tau = nu_t[:, None, None] * s2 - 2.0 / 3.0 * k[:, None, None] * np.eye(g.shape[1])
+    tau[~active_i], nu_t[~active_i], k[~active_i] = 0.0, 0.0, 0.0
+    return tau, nu_t, k
+
+
+def stress_divergence(pos, tau, re, n0, active_i, source_j, conservative, period=None):
+    """``F_l = (d/n0) sum_j (tau_lm,j -+ tau_lm,i) x_m,ij / |r_ij|^2 w`` (eqs. 17-18)."""
+    f, dx = _pair_factor(pos, re, n0, source_j, period)
+    sign = 1.0 if conservative else -1.0
+    pair = tau[None, :, :, :] + sign * tau[:, None, :, :]
+    out = np.einsum("ij,ijlm,ijm->il", f, pair, dx)
+    out[~active_i] = 0.0
+    return out
+
+
+def shepard_fill(pos, values, re, active_i, source_j, period=None):
+    """``values`` with the rows of ``active_i`` replaced by the ``w``-weighted mean of
+    their ``source_j`` neighbours (zero where none)."""
+    w, _ = weights(pos, re, period)
+    w = w * source_j[None, :]
+    total = w.sum(axis=1)
+    filled = (w @ values) / np.where(total > 0, total, 1.0)[:, None]
+    out = values.copy()
+    out[active_i] = filled[active_i]
+    return out
+
+
+def dry_walls(pos, re, is_wall, is_fluid, period=None):
+    """The wall particles with no fluid particle at ``|r_ij| <= re``."""
+    dx = pair_displacements(pos, period)
+    near = (dx * dx).sum(axis=-1) <= re * re
+    return is_wall & ~(near & is_fluid[None, :]).any(axis=1)
+
+
+def ppe_matrix(pos, row_of, dirichlet, number_density, *, re, n0_number_density,
+               n0_laplacian, lambda0, density, dt, relaxation, compressibility,
+               divergence=None, period=None):
+    """``(A, rhs)`` of the pressure equation as a dense matrix (``solvers/assembly.py``).
+
+    Row ``row_of[i]`` of a particle that is not ``dirichlet``: ``c sum_j w_ij`` over the
+    neighbours with a row, plus ``alpha/dt^2``, on the diagonal and ``-c w_ij`` at the
+    unknown ones (``c = 2d/(lambda0 n0 rho)``); right-hand side ``(gamma/dt^2) (n_i -
+    n0)/n0 - (1/dt) div_i``.  A ``dirichlet`` row is an identity row with zero right-hand
+    side.
+    """
+    dim = pos.shape[1]
+    rows = np.flatnonzero(row_of >= 0)
+    w, _ = weights(pos, re, period)
+    a = (2.0 * dim / (lambda0 * n0_laplacian) / density) * w[np.ix_(rows, rows)]
+    A = -a * ~dirichlet[rows][None, :]
+    A[np.diag_indices_from(A)] = a.sum(axis=1) + compressibility / dt**2
+    rhs = relaxation / dt**2 * (number_density[rows] - n0_number_density) / n0_number_density
+    if divergence is not None:
+        rhs -= divergence[rows] / dt
+    fixed = dirichlet[rows]
+    A[fixed] = 0.0
+    A[fixed, np.flatnonzero(fixed)] = 1.0
+    rhs[fixed] = 0.0
+    order = np.argsort(row_of[rows])
+    return A[np.ix_(order, order)], rhs[order]

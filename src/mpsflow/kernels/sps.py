@@ -36,22 +36,21 @@ def _components(pos, i, j, period):
 @nb.njit(cache=True, inline="always")
 def _velocity_gradient_term(acc, data, pos, period, i, j, r2, w):
     """``g_lm += f (u_l,j - u_l,i) x_m`` with ``f = coef w / r^2``, row-major 3 x 3."""
-    vel, coef = data
     dim = pos.shape[1]
     x0, x1, x2 = _components(pos, i, j, period)
-    f = coef * w / r2
+    f = data[1] * w / r2
     g00, g01, g02, g10, g11, g12, g20, g21, g22 = acc
-    du = f * (vel[j, 0] - vel[i, 0])
+    du = f * (data[0][j, 0] - data[0][i, 0])
     g00 += du * x0
     g01 += du * x1
     g02 += du * x2
     if dim > 1:
-        du = f * (vel[j, 1] - vel[i, 1])
+        du = f * (data[0][j, 1] - data[0][i, 1])
         g10 += du * x0
         g11 += du * x1
         g12 += du * x2
     if dim > 2:
-        du = f * (vel[j, 2] - vel[i, 2])
+        du = f * (data[0][j, 2] - data[0][i, 2])
         g20 += du * x0
         g21 += du * x1
         g22 += du * x2
@@ -135,16 +134,16 @@ def _row_dot(tau, sign, i, j, a, x0, x1, x2):
 
 @nb.njit(cache=True, inline="always")
 def _stress_divergence_term(acc, data, pos, period, i, j, r2, w):
-    tau, sign, coef = data
+    sign = data[1]
     dim = pos.shape[1]
     x0, x1, x2 = _components(pos, i, j, period)
-    f = coef * w / r2
+    f = data[2] * w / r2
     f0, f1, f2 = acc
-    f0 += f * _row_dot(tau, sign, i, j, 0, x0, x1, x2)
+    f0 += f * _row_dot(data[0], sign, i, j, 0, x0, x1, x2)
     if dim > 1:
-        f1 += f * _row_dot(tau, sign, i, j, 1, x0, x1, x2)
+        f1 += f * _row_dot(data[0], sign, i, j, 1, x0, x1, x2)
     if dim > 2:
-        f2 += f * _row_dot(tau, sign, i, j, 2, x0, x1, x2)
+        f2 += f * _row_dot(data[0], sign, i, j, 2, x0, x1, x2)
     return f0, f1, f2
 
 
@@ -181,9 +180,8 @@ def stress_divergence(pos, tau, offsets, indices, re, n0, period, active_i, sour
 def _shepard_term(acc, data, pos, period, i, j, r2, w):
     """``values[i] += w values[j]`` (row ``i`` is no source, so it can hold the sum);
     returns the sum of the weights."""
-    values = data[0]
-    for c in range(values.shape[1]):
-        values[i, c] += w * values[j, c]
+    for c in range(data[0].shape[1]):
+        data[0][i, c] += w * data[0][j, c]
     return acc + w
 
 

@@ -17,8 +17,9 @@ from .pairs import each_candidate, pair_weight, vector_difference
 
 @nb.njit(cache=True, inline="always")
 def _viscous_term(acc, data, pos, period, i, j, r2, w):
-    vel, re, re2 = data
-    return vector_difference(acc, (vel,), pos, period, i, j, r2, pair_weight(r2, re, re2))
+    """``s += (u_j - u_i) w`` with the select's weight; ``data = (vel, re, re^2)``."""
+    return vector_difference(acc, data, pos, period, i, j, r2,
+                             pair_weight(r2, data[1], data[2]))
 
 
 @nb.njit(cache=True, parallel=True)

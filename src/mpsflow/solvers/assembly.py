@@ -30,9 +30,8 @@ from ..kernels.pairs import each_candidate, each_within, inside
 def _count_term(acc, data, pos, period, i, j, r2, w):
     """Counts an unknown neighbour inside the radius, without a branch (which the
     count's loop over every candidate needs: docs/performance.md)."""
-    row_of, dirichlet, re2 = data
-    unknown = (row_of[j] >= 0) & (not dirichlet[j])
-    return acc + (unknown & inside(r2, re2))
+    unknown = (data[0][j] >= 0) & (not data[1][j])
+    return acc + (unknown & inside(r2, data[2]))
 
 
 @nb.njit(cache=True, parallel=True)
@@ -50,33 +49,27 @@ def _count(pos, offsets, indices, re, period, row_of, dirichlet, counts):
         counts[r + 1] = c
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _row_term(acc, data, pos, period, i, j, r2, w):
     """Adds neighbour ``j`` to the row of particle ``i``: its coefficient to the
     diagonal and, if ``j`` is an unknown, ``-coef w`` at column ``row_of[j]``, with the
     diagonal's slot kept before the first neighbour of higher index.  ``acc`` is
     ``(diagonal, its slot or -1, next slot, last neighbour)``; slots at or past the
-    row's end ``stops[row]`` are not written.
-
-    Not inlined by numba (``inline="always"``), unlike the other pair terms: inlined,
-    this term (the only one that writes into arrays at positions of its own) gave wrong
-    values in the fill's ``prange``; compiled as a function of its own it gives the rows
-    of the loop it replaced, to the bit."""
-    row_of, dirichlet, coef_lap, stops, cols, vals, unsorted = data
-    row = row_of[i]
+    row's end ``stops[row]`` are not written.  ``data = (row_of, dirichlet, coef_lap,
+    stops, cols, vals, unsorted)``."""
     diagonal, slot, nxt, prev = acc
-    coefficient = coef_lap * w
+    coefficient = data[2] * w
     diagonal += coefficient
-    if dirichlet[j]:
+    if data[1][j]:
         return diagonal, slot, nxt, prev
     if slot < 0 and j > i:
         slot = nxt
         nxt += 1
     if j < prev:
-        unsorted[row] = True
-    if nxt < stops[row]:
-        cols[U(nxt)] = row_of[j]
-        vals[U(nxt)] = -coefficient
+        data[6][data[0][i]] = True
+    if nxt < data[3][data[0][i]]:
+        data[4][U(nxt)] = data[0][j]
+        data[5][U(nxt)] = -coefficient
     return diagonal, slot, nxt + 1, np.int64(j)
 
 
