@@ -1,8 +1,8 @@
 """Dry walls (``mpsflow.physics.dry_walls``): wall particles with no fluid particle within
 the Laplacian radius carry no pressure source.
 
-Checked here: the marking against its NumPy twin (``kernels/reference.py``), in 2D and 3D and across a
-periodic boundary.  The effect on the jet (the pipe walls a piston
+Checked here: the marking against its NumPy twin (``kernels/reference.py``), in 2D and
+3D and across a periodic boundary.  The effect on the jet (the pipe walls a piston
 leaves behind were pressure sinks that slowed the jet at the nozzle by 20 %) is checked by
 the reduced jet run in ``test_jet.py``.
 """

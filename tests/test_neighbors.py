@@ -8,7 +8,6 @@ from mpsflow.neighbors import (
     NeighborList,
     build_lists,
     build_pairs,
-    spatial_order,
     wrap_periodic,
 )
 
@@ -143,39 +142,3 @@ def test_neighbor_list_inner_lists(rng):
     assert not plain.update(pos, inner_cutoff=0.5)
 
 
-@pytest.mark.parametrize("dim", [2, 3])
-def test_spatial_order_is_a_permutation_along_the_z_curve(dim, rng):
-    n = 2000
-    pos = rng.random((n, dim)) * 10.0
-    perm = spatial_order(pos, 1.0)
-    assert np.array_equal(np.sort(perm), np.arange(n))
-    cells = np.floor((pos[perm] - pos.min(axis=0)) / 1.0).astype(int)
-    key = np.zeros(n, dtype=np.int64)
-    for b in range(4):
-        for d in range(dim):
-            key |= ((cells[:, d] >> b) & 1) << (b * dim + d)
-    assert np.all(np.diff(key) >= 0)  # along the Z curve
-    same = np.diff(key) == 0
-    assert np.all(np.diff(perm)[same] > 0)  # within a cell the original order is kept
-
-
-def test_spatial_order_shortens_neighbour_distances_in_memory(rng):
-    """On a shuffled lattice the reordered pair list has neighbours close in index."""
-    side = 60
-    g = np.stack(np.meshgrid(np.arange(side), np.arange(side), indexing="ij"), -1)
-    pos = g.reshape(-1, 2).astype(float)[rng.permutation(side * side)]
-    offsets, indices = build_pairs(pos, 2.1)
-    rows = np.repeat(np.arange(len(pos)), np.diff(offsets))
-    before = np.median(np.abs(indices - rows))
-    perm = spatial_order(pos, 2.1)
-    offsets, indices = build_pairs(pos[perm], 2.1)
-    after = np.median(np.abs(indices - rows))
-    assert after < before / 20
-
-
-def test_spatial_order_refuses_a_tiny_cell():
-    pos = np.array([[0.0, 0.0], [1e12, 1e12]])
-    with pytest.raises(ValueError, match="too small"):
-        spatial_order(pos, 1e-9)
-    with pytest.raises(ValueError, match="positive"):
-        spatial_order(pos, 0.0)

@@ -247,8 +247,8 @@ def test_stage_kernels_match_numpy_reference(dim, periodic, rng):
 
     p, u = pos.copy(), vel.copy()
     stages.move_to_velocity(p, u, force, fluid, dt)
-    assert np.array_equal(u[fluid], force[fluid]) and np.array_equal(u[~fluid], vel[~fluid])
-    assert np.allclose(p, pos + dt * np.where(fluid[:, None], force - vel, 0.0), rtol=1e-15)
+    p_ref, u_ref = ref.move_to_velocity(pos, vel, force, fluid, dt)
+    assert np.array_equal(u, u_ref) and np.allclose(p, p_ref, rtol=1e-15, atol=0)
 
 
 @pytest.mark.parametrize("dim", [2, 3])

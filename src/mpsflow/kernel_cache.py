@@ -2,7 +2,7 @@
 
 numba caches each compiled function next to its source file (``__pycache__/*.nbi``,
 ``*.nbc``) and compiles it again when that file changes, but not when a function it
-inlines from another module does.  ``distance_sq`` (``kernels/operators.py``), for
+inlines from another module does.  The neighbour loop of ``kernels/pairs.py``, for
 example, is inlined into kernels of five other modules: after an edit of it those
 modules' cached kernels would still hold the old code, with other results.
 

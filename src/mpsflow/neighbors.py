@@ -473,49 +473,6 @@ def build_lists(
     return PairLists(offsets, indices, inner_offsets, inner_indices)
 
 
-@nb.njit(cache=True, parallel=True)
-def _morton_keys(pos, lower, cell, bits):
-    """Z-order (Morton) key of the cell of every particle: the bits of the cell
-    coordinates interleaved, so that nearby cells get nearby keys."""
-    n, dim = pos.shape
-    keys = np.empty(n, dtype=np.int64)
-    top = (1 << bits) - 1
-    for i in nb.prange(n):
-        key = 0
-        for d in range(dim):
-            c = int(np.floor((pos[i, d] - lower[d]) / cell))
-            c = min(max(c, 0), top)
-            for b in range(bits):
-                key |= ((c >> b) & 1) << (b * dim + d)
-        keys[i] = key
-    return keys
-
-
-def spatial_order(pos: np.ndarray, cell: float) -> np.ndarray:
-    """A permutation ``perm`` that puts particles close in space close in memory.
-
-    Particles are sorted by the Z-order (Morton) curve through the cells of width
-    ``cell`` they are in and, within a cell, keep their current order.  Apply it to every
-    per-particle array (``pos = pos[perm]``, and the same for velocities, kinds, ...):
-    neighbours then sit mostly within a few hundred rows of each other, so the kernels'
-    gathers stay in cache and blocks of consecutive rows of the pressure matrix are
-    compact patches of space.
-    """
-    pos = np.ascontiguousarray(pos, dtype=np.float64)
-    n, dim = pos.shape
-    if n == 0:
-        return np.zeros(0, dtype=np.int64)
-    if not cell > 0.0:
-        raise ValueError(f"cell must be positive, got {cell}")
-    lo, hi = bounding_box(pos)
-    extent = float(np.max(hi - lo)) / cell
-    bits = max(1, int(np.ceil(np.log2(extent + 2.0))))
-    if bits * dim > 62:
-        raise ValueError(f"cell {cell} is too small for the extent of the particles")
-    keys = _morton_keys(pos, lo, float(cell), bits)
-    return np.argsort(keys, kind="stable")
-
-
 @nb.njit(cache=True)
 def wrap_periodic(pos, lower, period):
     """Move positions back into ``[lower, lower + period)`` in periodic directions."""

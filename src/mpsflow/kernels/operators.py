@@ -16,8 +16,15 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from .pairs import (component, each_candidate, each_within, pair_weight, store,
-                    vector_difference, weight)
+from .pairs import (
+    component,
+    each_candidate,
+    each_within,
+    pair_weight,
+    store,
+    vector_difference,
+    weight,
+)
 
 
 @nb.njit(cache=True, inline="always")

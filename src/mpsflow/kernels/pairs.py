@@ -11,11 +11,15 @@ radius test and the weight.  What the kernel computes is a *pair term*, a small
 
 ``acc`` is a number or a tuple of numbers (the sums in registers, one per component;
 no array is allocated per particle), ``data`` a tuple of the kernel's arrays and
-numbers (a term reads an array where it uses it, ``data[0][j, d]``: an array taken out
-of the tuple into a name of its own is reference-counted at every pair, an atomic
-increment and decrement, which made the explicit acceleration 1.5 times slower), ``r2 = |r_ij|^2`` and ``w = w(|r_ij|; re)``.  The term sees the pairs in the
+numbers, ``r2 = |r_ij|^2`` and ``w = w(|r_ij|; re)``.  The term sees the pairs in the
 order of the list, so each kernel keeps the summation order it had when it had a loop
 of its own, and its results are the same to the bit.
+
+A term reads an array of ``data`` where it uses it (``data[0][j, d]``) and never takes it
+out into a name of its own (``u = data[0]``, or unpacking ``data``): such a name is
+reference-counted at every pair, an atomic increment and decrement that slows the loop
+down; and the pressure matrix's fill, written that way, gave wrong rows (and crashed),
+where written this way it gives the rows of its old loop to the bit.
 
 Two loops, for two kinds of kernels:
 
