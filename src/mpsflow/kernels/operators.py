@@ -44,16 +44,14 @@ def number_density(pos, offsets, indices, re, period, out):
 @nb.njit(cache=True, inline="always")
 def _gradient_term(acc, data, pos, period, i, j, r2, w):
     """``g += (phi_j - phi_i) v_ij``, ``v += v_ij`` with ``v_ij = r_ij w / r^2``, and the
-    minimum of ``phi``."""
+    minimum of ``phi``; ``data = (phi, phi_i)``."""
     g0, g1, g2, v0, v1, v2, phi_hat = acc
-    if w <= 0.0:
-        return acc
     dim = pos.shape[1]
     phi_j = data[0][j]
     if phi_j < phi_hat:
         phi_hat = phi_j
     f = w / r2
-    fd = f * (phi_j - data[0][i])
+    fd = f * (phi_j - data[1])
     dx = component(pos, i, j, 0, period)
     g0 += fd * dx
     v0 += f * dx
@@ -86,15 +84,14 @@ def scalar_gradient(pos, phi, offsets, indices, re, n0, period, active_i, source
     """
     n, dim = pos.shape
     coef = dim / n0
-    data = (phi,)
     for i in nb.prange(n):
         for d in range(dim):
             out[i, d] = 0.0
         if not active_i[i]:
             continue
         g0, g1, g2, v0, v1, v2, phi_hat = each_within(
-            _gradient_term, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, phi[i]), data, pos, offsets,
-            indices, i, period, re, source_j)
+            _gradient_term, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, phi[i]), (phi, phi[i]), pos,
+            offsets, indices, i, period, re, source_j)
         shift = phi_hat - phi[i] if use_minimum else 0.0
         store(out, i, (g0 - shift * v0, g1 - shift * v1, g2 - shift * v2), coef)
 

@@ -140,7 +140,7 @@ def each_within(term, acc, data, pos, offsets, indices, i, period, re, source_j)
         if not takes(source_j, j):
             continue
         r2 = distance_sq(pos, i, j, period)
-        if not inside(r2, re2):
+        if r2 > re2 or r2 <= 0.0:  # not inside(r2, re2), as two branches
             continue
         acc = term(acc, data, pos, period, i, j, r2, re / np.sqrt(r2) - 1.0)
     return acc

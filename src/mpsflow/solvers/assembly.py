@@ -54,23 +54,24 @@ def _row_term(acc, data, pos, period, i, j, r2, w):
     """Adds neighbour ``j`` to the row of particle ``i``: its coefficient to the
     diagonal and, if ``j`` is an unknown, ``-coef w`` at column ``row_of[j]``, with the
     diagonal's slot kept before the first neighbour of higher index.  ``acc`` is
-    ``(diagonal, its slot or -1, next slot, last neighbour)``; slots at or past the
-    row's end ``stops[row]`` are not written.  ``data = (row_of, dirichlet, coef_lap,
-    stops, cols, vals, unsorted)``."""
-    diagonal, slot, nxt, prev = acc
+    ``(diagonal, its slot or -1, next slot, last neighbour, row, end of the row's
+    room)``, the last two carried along unchanged (in registers, where ``stops[row]``
+    would be loaded at every pair); slots at or past the end are not written.  ``data =
+    (row_of, dirichlet, coef_lap, cols, vals, unsorted)``."""
+    diagonal, slot, nxt, prev, row, end = acc
     coefficient = data[2] * w
     diagonal += coefficient
     if data[1][j]:
-        return diagonal, slot, nxt, prev
+        return diagonal, slot, nxt, prev, row, end
     if slot < 0 and j > i:
         slot = nxt
         nxt += 1
     if j < prev:
-        data[6][data[0][i]] = True
-    if nxt < data[3][data[0][i]]:
-        data[4][U(nxt)] = data[0][j]
-        data[5][U(nxt)] = -coefficient
-    return diagonal, slot, nxt + 1, np.int64(j)
+        data[5][row] = True
+    if nxt < end:
+        data[3][U(nxt)] = data[0][j]
+        data[4][U(nxt)] = -coefficient
+    return diagonal, slot, nxt + 1, np.int64(j), row, end
 
 
 @nb.njit(cache=True, parallel=True)
@@ -82,7 +83,7 @@ def _fill(pos, offsets, indices, re, period, row_of, dirichlet, number_density, 
     is set for a row that is not).  Only the particles ``visit`` (all with a row, or
     some) are done.  Row ``r`` goes to ``starts[r]:stops[r]`` and its length to
     ``lengths[r]``, -1 if it did not fit (the rest of that row is not written)."""
-    data = (row_of, dirichlet, coef_lap, stops, cols, vals, unsorted)
+    data = (row_of, dirichlet, coef_lap, cols, vals, unsorted)
     for v in nb.prange(visit.shape[0]):
         i = visit[v]
         r = row_of[i]
@@ -98,9 +99,9 @@ def _fill(pos, offsets, indices, re, period, row_of, dirichlet, number_density, 
             lengths[r] = 1 if stop > start else -1
             rhs[r] = 0.0
             continue
-        diag, at, p, _ = each_within(_row_term, (diag_shift, np.int64(-1), start,
-                                                 np.int64(-1)),
-                                     data, pos, offsets, indices, i, period, re, row_of)
+        diag, at, p, _, _, _ = each_within(
+            _row_term, (diag_shift, np.int64(-1), start, np.int64(-1), r, stop), data, pos,
+            offsets, indices, i, period, re, row_of)
         if at < 0:
             at = p
             p += 1
