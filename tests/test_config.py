@@ -87,7 +87,7 @@ def message(case, overrides=()):
                       "start_time = 3"]),
     ("wall_layers=2.5", ["'wall_layers'", "2.5", "integer"]),
     ("output.vtu=yes", ["'output.vtu'", "'yes'", "boolean"]),
-    ("solver.method=gmres", ["'solver.method'", "'gmres'", "'amg-cg' or 'jacobi-cg'"]),
+    ("solver.method=gmres", ["'solver.method'", "'gmres'", "'amg-cg', 'jacobi-cg' or 'petsc'"]),
     ("gravity=[0, 1, 2]", ["gravity must have 2 components", "gravity = [0, 1, 2]"]),
     ("gravity=[0, 'a']", ["'gravity[1]'", "'a'"]),
     ("sps=3", ["'sps'", "expected a table [sps]"]),

@@ -9,7 +9,7 @@ from conftest import lattice
 
 from mpsflow.kernels.operators import lattice_reference, number_density
 from mpsflow.neighbors import build_pairs
-from mpsflow.solvers import assembly
+from mpsflow.solvers import assembly, petsc
 from mpsflow.solvers.assembly import assemble_ppe, ppe_matrix
 from mpsflow.solvers.linear import METHODS, CompiledAMG, make_linear_solver
 from mpsflow.solvers.multigrid import (
@@ -24,6 +24,11 @@ from mpsflow.solvers.multigrid import (
     spgemm,
     triple,
 )
+
+# petsc needs the optional petsc4py (scripts/install-petsc.sh)
+SOLVERS = [pytest.param(m, marks=pytest.mark.skipif(not petsc.available(),
+                                                    reason="petsc4py is not importable"))
+           if m == "petsc" else m for m in METHODS]
 
 
 def ppe(dim, side, rng, jitter=0.1, shift=None, seed_pos=None, surface_layers=2.5):
@@ -62,7 +67,7 @@ def systems():
 
 
 @pytest.mark.parametrize("dim", [2, 3])
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("method", SOLVERS)
 @pytest.mark.parametrize("rtol", [1e-4, 1e-8])
 def test_solvers_agree_with_direct_solve(systems, dim, method, rtol):
     A, b, _ = systems[dim]
@@ -99,7 +104,7 @@ def test_multigrid_iterations_do_not_grow_with_size():
     assert cg_its[-1] > 2.5 * cg_its[0]  # Jacobi CG grows like sqrt(N)
 
 
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("method", SOLVERS)
 def test_warm_start_reduces_iterations(systems, method):
     A, b, _ = systems[2]
     exact = spla.spsolve(A.tocsc(), b)
@@ -115,6 +120,8 @@ def test_warm_start_reduces_iterations(systems, method):
 def test_zero_right_hand_side_gives_zero():
     A, b, _ = ppe(2, 10, np.random.default_rng(0))
     for method in METHODS:
+        if method == "petsc" and not petsc.available():
+            continue
         x, info = make_linear_solver(method, 1e-6, 100).solve(A, np.zeros_like(b),
                                                               np.ones_like(b))
         assert info.iterations == 0 and not np.any(x)

@@ -32,8 +32,9 @@ class SPSParameters(Section):
 class SolverParameters(Section):
     """Pressure Poisson solve."""
 
-    method: Literal["amg-cg", "jacobi-cg"] = Field(
-        "amg-cg", description="preconditioned conjugate gradients: multigrid or Jacobi"
+    method: Literal["amg-cg", "jacobi-cg", "petsc"] = Field(
+        "amg-cg", description="preconditioned conjugate gradients: multigrid, Jacobi, or "
+        "PETSc's (optional petsc4py)"
     )
     tolerance: float = Field(1e-6, gt=0.0, lt=1.0, description="relative residual tolerance")
     max_iterations: int = Field(2000, ge=1, description="iteration cap per solve")

@@ -14,6 +14,8 @@ stop at the relative residual ``|b - A x| <= tolerance |b|``.
   channel-flow cases).
 - ``pyamg-cg``: SciPy's CG preconditioned by PyAMG's smoothed-aggregation solver and
   its Python cycle; about three times slower than ``amg-cg``, kept as a reference.
+- ``petsc``: PETSc's CG preconditioned by its algebraic multigrid (GAMG), through the
+  optional petsc4py (:mod:`mpsflow.solvers.petsc`).
 """
 
 from __future__ import annotations
@@ -277,7 +279,7 @@ class CompiledAMG(CompiledCG):
         return x, SolveInfo(int(total), float(res), bool(ok), built)
 
 
-METHODS = ("amg-cg", "cg", "jacobi-cg", "pyamg-cg")
+METHODS = ("amg-cg", "cg", "jacobi-cg", "pyamg-cg", "petsc")
 ALIASES = {"amg": "amg-cg"}
 
 
@@ -293,4 +295,8 @@ def make_linear_solver(method: str, tolerance: float, max_iterations: int,
         return CompiledCG(tolerance, max_iterations)
     if method == "amg-cg":
         return CompiledAMG(tolerance, max_iterations, amg_reuse_steps)
+    if method == "petsc":
+        from .petsc import PetscCG  # petsc4py is optional and imported only here
+
+        return PetscCG(tolerance, max_iterations, amg_reuse_steps)
     raise ValueError(f"unknown pressure solver '{method}' (known: {', '.join(METHODS)})")
