@@ -135,7 +135,33 @@ def test_short_dam_break_on_petsc_agrees_with_the_default_solver(amg_run):
           f"|p - p_amg| / |p_amg| = {rel:.2e}, max position difference {drift:.1e} d0")
     # one solve to 1e-6 differs from another by at most (|r_p| + |r_a|) / lambda_min,
     # about 2e-6 relative on these systems (test above); over the run's ten steps the
-    # pressures stay within 1e-4 of each other (measured: 9e-7) and the particles
+    # pressures stay within 1e-4 of each other (measured: 7e-7) and the particles
     # within 1e-5 d0 (measured: 4e-8 d0)
     assert drift < 1e-5
     assert rel < 1e-4
+
+
+@needs_petsc
+def test_run_on_petsc_resumes_from_a_checkpoint(tmp_path):
+    from mpsflow.cases import get_case
+    from mpsflow.simulation import Simulation, resume
+
+    case = get_case("dam-break")
+    params = case.parameters(particle_distance=0.146 / 12, end_time=0.06,
+                             output_interval=0.02, output={"checkpoint_interval": 0.025},
+                             solver={"method": "petsc"})
+    full = Simulation(params, case.build(params), tmp_path / "full")
+    full.run()
+    part = Simulation(params, case.build(params), tmp_path / "part")
+    part.run(end_time=0.035)
+    resumed = resume(tmp_path / "part")
+    assert 0.0 < resumed.time < 0.035
+    resumed.run()
+    assert resumed.state.step == full.state.step
+    p, q = resumed.particles.pressure, full.particles.pressure
+    rel = np.linalg.norm(p - q) / np.linalg.norm(q)
+    print(f"resumed on petsc: |p - p_full| / |p_full| = {rel:.1e}, bit for bit: "
+          f"{np.array_equal(resumed.particles.pos, full.particles.pos)}")
+    # a new PETSc set-up after the restart: the same to within the solver tolerance
+    assert rel < 1e-4
+    assert np.abs(resumed.particles.pos - full.particles.pos).max() < 1e-5 * 0.146 / 12

@@ -298,5 +298,5 @@ def make_linear_solver(method: str, tolerance: float, max_iterations: int,
     if method == "petsc":
         from .petsc import PetscCG  # petsc4py is optional and imported only here
 
-        return PetscCG(tolerance, max_iterations, amg_reuse_steps)
+        return PetscCG(tolerance, max_iterations)  # a reused PETSc set-up does not pay
     raise ValueError(f"unknown pressure solver '{method}' (known: {', '.join(METHODS)})")

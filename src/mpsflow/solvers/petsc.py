@@ -10,17 +10,24 @@ previous pressure is the initial guess.
 
 The matrix is assembled each step from the rows of the SciPy CSR matrix
 (:func:`assemble`, which takes a rank's own rows so that the same code serves a
-distributed matrix).  The preconditioner is built from one step's matrix and reused
-for ``reuse_steps`` solves, or rebuilt at once when a solve with the old one does not
-converge (the solve is then repeated).
+distributed matrix).  The preconditioner is rebuilt for every solve: PETSc can keep
+one for later matrices (``reuse_steps`` > 1, rebuilt at once when a solve with the old
+one does not converge, which is then repeated), but it keeps the old coarse matrices
+too, unlike the compiled multigrid, whose coarse matrices follow the current matrix;
+on the 20k dam break a reused GAMG needs 100 iterations instead of 13 and the solve
+costs twice as much (docs/distributed.md).  ``solver.amg_reuse_steps`` does not
+apply to it.
 
 petsc4py is optional: importing :mod:`mpsflow` does not import it, and asking for
 ``petsc`` without it is a :class:`~mpsflow.params.ParameterError` that says how to
 install it (``scripts/install-petsc.sh`` in the source tree).
 
-PETSc's multigrid set-up cannot be written to a checkpoint: a run on ``petsc``
-resumes with a new set-up, so it goes on to within the solver tolerance, not bit for
-bit.
+PETSc's multigrid set-up cannot be written to a checkpoint (``state_dict()`` is
+empty): a run on ``petsc`` resumes with a new set-up, so it is guaranteed to go on
+only to within the solver tolerance, not bit for bit.  With the default set-up for
+every solve nothing but the warm start (which the checkpoint holds) passes from one
+solve to the next, and PETSc's set-up is deterministic, so a resumed run has been the
+same bit for bit (tests/test_petsc.py); a reused set-up (``reuse_steps`` > 1) is not.
 """
 
 from __future__ import annotations
@@ -105,15 +112,15 @@ class PetscCG:
 
     ``preconditioner``: ``"gamg"`` (PETSc's smoothed aggregation) or ``"hypre"``
     (BoomerAMG, where PETSc has hypre).  ``reuse_steps``: solves a preconditioner
-    serves before it is rebuilt (1: rebuilt every solve).  Extra PETSc options can be
-    given in the environment (``PETSC_OPTIONS``) under the prefix ``mpsflow_p_``,
-    e.g. ``-mpsflow_p_pc_gamg_threshold 0.02``.
+    serves before it is rebuilt (1, the default: rebuilt for every solve).  Extra
+    PETSc options can be given in the environment (``PETSC_OPTIONS``) under the prefix
+    ``mpsflow_p_``, e.g. ``-mpsflow_p_pc_gamg_threshold 0.02``.
     """
 
     name = "petsc"
     prefix = "mpsflow_p_"
 
-    def __init__(self, tolerance: float, max_iterations: int, reuse_steps: int = 20,
+    def __init__(self, tolerance: float, max_iterations: int, reuse_steps: int = 1,
                  preconditioner: str = "gamg"):
         if preconditioner not in PRECONDITIONERS:
             raise ValueError(f"unknown PETSc preconditioner '{preconditioner}' "
@@ -131,8 +138,8 @@ class PetscCG:
         self._age = 0
         self._A = None
 
-    # checkpoints: PETSc's hierarchy cannot be stored; a resumed run builds a new one
     def state_dict(self) -> dict:
+        """Nothing: PETSc's hierarchy cannot be stored; a resumed run builds a new one."""
         return {}
 
     def load_state_dict(self, d: dict) -> None:
