@@ -165,3 +165,20 @@ def test_run_on_petsc_resumes_from_a_checkpoint(tmp_path):
     # a new PETSc set-up after the restart: the same to within the solver tolerance
     assert rel < 1e-4
     assert np.abs(resumed.particles.pos - full.particles.pos).max() < 1e-5 * 0.146 / 12
+
+
+@needs_petsc
+def test_a_reused_petsc_set_up_is_rebuilt_on_time_and_on_a_new_size():
+    from test_linear_solvers import ppe
+
+    from mpsflow.solvers.petsc import PetscCG
+
+    rng = np.random.default_rng(0)
+    solver = PetscCG(1e-8, 500, reuse_steps=2)
+    setups = []
+    for side in (30, 30, 30, 31, 31, 30):
+        A, b, _ = ppe(2, side, rng)
+        x, info = solver.solve(A, b, np.zeros_like(b))
+        assert info.converged and np.linalg.norm(b - A @ x) <= 1.01e-8 * np.linalg.norm(b)
+        setups.append(info.setup)
+    assert setups == [True, False, True, True, False, True]

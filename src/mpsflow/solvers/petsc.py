@@ -162,6 +162,10 @@ class PetscCG:
         return ksp
 
     def _run(self, A, b, x, bnorm: float, rebuild: bool) -> tuple[int, bool]:
+        if rebuild:  # a new KSP: KSPReset leaves GAMG's levels sized for the old hierarchy
+            if self._ksp is not None:
+                self._ksp.destroy()
+            self._ksp = self._new_ksp()
         ksp = self._ksp
         ksp.getPC().setReusePreconditioner(not rebuild)  # petsc4py 3.18: on the PC
         ksp.setOperators(A)
@@ -187,11 +191,6 @@ class PetscCG:
         pb = PETSc.Vec().createWithArray(bb, comm=PETSc.COMM_SELF)
         px = PETSc.Vec().createWithArray(x, comm=PETSc.COMM_SELF)
         built = self._ksp is None or self._rows != n or self._age >= self.reuse_steps
-        if built and self._ksp is not None and self._rows != n:
-            self._ksp.destroy()
-            self._ksp = None
-        if self._ksp is None:
-            self._ksp = self._new_ksp()
         bnorm = float(np.linalg.norm(bb))
         it, ok = self._run(M, pb, px, bnorm, built)
         total = it
@@ -208,6 +207,11 @@ class PetscCG:
         if self._A is not None:
             self._A.destroy()  # PETSc keeps what the reused preconditioner still needs
         self._A = M
+        if self._age >= self.reuse_steps:  # the next solve builds anew: free this set-up
+            self._ksp.destroy()
+            self._ksp = None
+            self._A.destroy()
+            self._A = None
         pb.destroy()
         px.destroy()
         return x, SolveInfo(int(total), float(_relative_residual(A, x, b)), bool(ok), built)
