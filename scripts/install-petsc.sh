@@ -24,7 +24,7 @@ have_python_module() { "$PYTHON" -c "import $1" >/dev/null 2>&1; }
 if [ ! -f "$PETSC_DIR/include/petsc.h" ] || ! command -v mpiexec >/dev/null 2>&1; then
     echo "install-petsc: installing petsc-dev and Open MPI (apt-get)"
     $SUDO apt-get update -qq
-    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends \
+    $SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
         petsc-dev openmpi-bin libopenmpi-dev >/dev/null
 fi
 
@@ -36,7 +36,7 @@ fi
 if ! "$PYTHON" -c "import petsc4py; petsc4py.init([]); from petsc4py import PETSc" \
         >/dev/null 2>&1; then
     echo "install-petsc: building petsc4py $PETSC4PY_VERSION against $PETSC_DIR"
-    # petsc4py 3.18 predates Cython 3
+    # petsc4py 3.18 predates Cython 3 (this replaces a Cython 3 in the environment)
     "$PYTHON" -m pip install -q 'cython<3' numpy setuptools wheel
     "$PYTHON" -m pip install -q --no-build-isolation --no-binary petsc4py \
         "petsc4py==$PETSC4PY_VERSION"
