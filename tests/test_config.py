@@ -88,7 +88,7 @@ def message(case, overrides=()):
     ("wall_layers=2.5", ["'wall_layers'", "2.5", "integer"]),
     ("output.vtu=yes", ["'output.vtu'", "'yes'", "boolean"]),
     ("solver.method=gmres", ["'solver.method'", "'gmres'",
-                             "'amg-cg', 'cg', 'jacobi-cg' or 'pyamg-cg'"]),
+                             "'amg-cg', 'cg', 'jacobi-cg', 'pyamg-cg' or 'petsc'"]),
     ("gravity=[0, 1, 2]", ["gravity must have 2 components", "gravity = [0, 1, 2]"]),
     ("gravity=[0, 'a']", ["'gravity[1]'", "'a'"]),
     ("sps=3", ["'sps'", "expected a table [sps]"]),

@@ -33,4 +33,4 @@ def test_an_unknown_method_is_one_line_naming_the_key_and_the_choices(capsys):
     assert code == 2
     assert len(err.strip().splitlines()) == 1
     assert "'solver.method'" in err and "'gmres'" in err
-    assert "'amg-cg', 'cg', 'jacobi-cg' or 'pyamg-cg'" in err
+    assert "'amg-cg', 'cg', 'jacobi-cg', 'pyamg-cg' or 'petsc'" in err

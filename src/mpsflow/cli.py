@@ -207,10 +207,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("runs") / run_name
     check_output_folder(out, args.overwrite)
     setup = build_setup(case, params)
-    prepare_output_folder(out)
     from .simulation import Simulation
 
-    sim = Simulation(params, setup, out)
+    sim = Simulation(params, setup, out)  # writes nothing yet; a bad part fails here
+    prepare_output_folder(out)
     if not args.quiet:
         counts = ", ".join(f"{n} {kind}" for kind, n in sim.particles.counts().items())
         print(f"{PROG}: {run_name}: {sim.particles.n} particles ({counts}),"

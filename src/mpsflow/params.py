@@ -43,8 +43,8 @@ class SolverParameters(Section):
     """Pressure Poisson solve."""
 
     method: SolverMethod = Field(
-        "amg-cg", description="CG with multigrid (amg-cg) or Jacobi (cg); SciPy's: jacobi-cg,"
-        " pyamg-cg"
+        "amg-cg", description="CG: multigrid (amg-cg), Jacobi (cg), SciPy's (jacobi-cg,"
+        " pyamg-cg), PETSc's (petsc)"
     )
     tolerance: float = Field(1e-6, gt=0.0, lt=1.0, description="relative residual tolerance")
     max_iterations: int = Field(2000, ge=1, description="iteration cap per solve")
