@@ -12,6 +12,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from .errors import ParameterError
 from .physics.pressure_gradient import GRADIENTS
 from .solvers.linear import METHODS
 
@@ -194,10 +195,6 @@ class Parameters(Section):
         if self.turbulence == "sps":
             radii.append(self.sps.re)
         return max(radii) * self.particle_distance
-
-
-class ParameterError(ValueError):
-    """A parameter is unknown or has a bad value; the message is one line for users."""
 
 
 def _location(loc: tuple[Any, ...]) -> str:

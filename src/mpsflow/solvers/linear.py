@@ -20,28 +20,13 @@ stop at the relative residual ``|b - A x| <= tolerance |b|``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import LinearOperator, cg
 
 from . import krylov
+from .info import SolveInfo, relative_residual
 from .multigrid import Hierarchy, inverse_diagonal, triple
-
-
-@dataclass
-class SolveInfo:
-    iterations: int
-    residual: float  # final relative residual ||b - A x|| / ||b||
-    converged: bool
-    setup: bool = False  # whether a preconditioner was (re)built
-
-
-def _relative_residual(A, x, b) -> float:
-    nb_ = float(np.linalg.norm(b))
-    r = float(np.linalg.norm(b - A @ x))
-    return r / nb_ if nb_ > 0 else r
 
 
 def deterministic(build, *args, **kwargs):
@@ -79,7 +64,7 @@ class _CG:
 
         x, status = cg(A, b, x0=x0, rtol=self.tolerance, atol=0.0, maxiter=self.max_iterations,
                        M=M, callback=tick)
-        res = _relative_residual(A, x, b)
+        res = relative_residual(A, x, b)
         # SciPy reports the iteration cap even when the last iteration converged
         return x, SolveInfo(count[0], res, status == 0 or res <= self.tolerance, built)
 

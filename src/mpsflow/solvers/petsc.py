@@ -19,7 +19,7 @@ costs twice as much (docs/distributed.md).  ``solver.amg_reuse_steps`` does not
 apply to it.
 
 petsc4py is optional: importing :mod:`mpsflow` does not import it, and asking for
-``petsc`` without it is a :class:`~mpsflow.params.ParameterError` that says how to
+``petsc`` without it is a :class:`~mpsflow.errors.ParameterError` that says how to
 install it (``scripts/install-petsc.sh`` in the source tree).
 
 PETSc's multigrid set-up cannot be written to a checkpoint (``state_dict()`` is
@@ -35,7 +35,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from ..params import ParameterError
+from ..errors import ParameterError
+from .info import SolveInfo, relative_residual
 
 INSTALL_HINT = ("install PETSc and petsc4py with scripts/install-petsc.sh from the mpsflow "
                 "source tree (see the README), or choose solver.method = 'amg-cg'")
@@ -177,8 +178,6 @@ class PetscCG:
         return int(ksp.getIterationNumber()), int(ksp.getConvergedReason()) > 0
 
     def solve(self, A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray):
-        from .linear import SolveInfo, _relative_residual
-
         if not np.any(b):
             return np.zeros_like(b), SolveInfo(0, 0.0, True)
         PETSc = self.PETSc
@@ -214,4 +213,4 @@ class PetscCG:
             self._A = None
         pb.destroy()
         px.destroy()
-        return x, SolveInfo(int(total), float(_relative_residual(A, x, b)), bool(ok), built)
+        return x, SolveInfo(int(total), float(relative_residual(A, x, b)), bool(ok), built)
