@@ -1,0 +1,298 @@
+"""Candidate MPS schemes measured against the experiments and the exact still-water state.
+
+A scheme configuration is a dict of parameter overrides (the discretisation keys of
+:class:`mpsflow.params.Parameters`), either one of :data:`SCHEMES` by name or a JSON
+object; every key a preset names is set explicitly, so the same scheme runs in every case
+whatever the case's own defaults.  Each metric is a function below; each prints one JSON
+line with the scheme, its overrides, the resolution, the physical time, the tree and the
+date, so runs are comparable::
+
+    python benchmarks/scheme_study.py --scheme gotoh-1999 --metric still-hydrostatic
+    python benchmarks/scheme_study.py --scheme '{"pressure_gradient": "stabilized"}' \\
+        --metric dam-break --n 20
+    python benchmarks/scheme_study.py --scheme remedy --metric all --quick
+
+Metrics (the issue "One modern MPS scheme for every case"):
+
+- ``still-hydrostatic``: the ``hydrostatic`` case (``W = H = 0.2 m``, ``d0`` from
+  ``--d0``, default 1 cm); ``still-dam-break``: the ``dam-break`` case with the column
+  filling the tank (``0.584 x 0.146 m``, ``d0 = L/--n``, default L/20 = 7.3 mm).  Both with
+  the adaptive step at the default ``cfl`` and no ``dt_max``, to ``--time`` seconds
+  (default 3).  Measured from ``t = 0.5 s``: the largest fluid speed over
+  ``sqrt(g H)``; the time-mean pressure error (relative L2 of each particle's time-mean
+  pressure against ``rho g (H - y)`` at its time-mean height, as
+  :mod:`mpsflow.analysis.still_water`); the pressure scatter (RMS, over particles and
+  steps, of each particle's pressure about the mean of the particles in its ``d0`` depth
+  band at that step) over ``rho g H``; the most fluid particles outside the tank at once
+  (the walls' box, its top the top of the side walls); and the largest speed over the
+  whole run over ``sqrt(g H)`` (all a run that stops before 0.5 s leaves).
+- ``dam-break``: the ``dam-break`` front ``Z(T)`` (:mod:`mpsflow.analysis.surge`) at
+  ``d0 = L/--n`` to ``T = 2.5``: RMS and mean relative difference over
+  ``0.5 <= T <= 2.5`` against the Koshizuka & Oka experiment, both Martin & Moyce series
+  and the original MPS.
+- ``lobovsky``: ``dam-break-lobovsky`` at ``d0 = --lobovsky-d0`` (default 1.61/80 m;
+  10 mm is the case default) to ``t* = 5.6``: sensor 1's impact time (``p* >= 0.1``)
+  against the measured 2.444, its mean over ``3.5 <= t* <= 5.5`` against 0.671, and its
+  noise there (std of ``p*`` about its ``0.1 t*`` moving mean).
+
+A run stopped by the health checks reports ``"failed"`` with the message and the time
+reached; the metrics then cover the run up to the stop.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+
+G = 9.81
+RHO = 1000.0
+
+# named schemes: every discretisation key the candidates differ in, set explicitly
+_PAPER = {"pressure_gradient": "minimum", "pressure_source": "density", "relaxation": 0.2,
+          "surface_walls_in_gradient": True, "stabilizer_radius": 1.0}
+SCHEMES: dict[str, dict] = {
+    # Gotoh et al. (1999) / Koshizuka et al.: the library default
+    "gotoh-1999": dict(_PAPER),
+    # the still-water remedy of docs/model.md section 5 (default of the hydrostatic case)
+    "remedy": {**_PAPER, "pressure_gradient": "stabilized", "pressure_source": "mixed",
+               "relaxation": 0.05, "surface_walls_in_gradient": False},
+    # the remedy's gradient with the paper's density source
+    "stabilized-density": {**_PAPER, "pressure_gradient": "stabilized",
+                           "surface_walls_in_gradient": False},
+    # the remedy's gradient with the mixed source at the paper's relaxation
+    "stabilized-mixed-0.2": {**_PAPER, "pressure_gradient": "stabilized",
+                             "pressure_source": "mixed", "surface_walls_in_gradient": False},
+    # the paper's minimum gradient with the mixed source (Tanaka & Masunaga 2010)
+    "minimum-mixed-0.05": {**_PAPER, "pressure_source": "mixed", "relaxation": 0.05},
+}
+
+
+def tree() -> str:
+    """The commit the run was made on (``+dirty`` with uncommitted changes)."""
+    root = Path(__file__).resolve().parents[1]
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, text=True,
+                              capture_output=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                               cwd=root, text=True, capture_output=True).stdout.strip()
+        return head + ("+dirty" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def _run(sim, end_time: float | None = None) -> str | None:
+    """Run ``sim``; the health check's message if it stopped the run, else None."""
+    from mpsflow.health import SimulationError
+
+    try:
+        sim.run(end_time)
+    except SimulationError as exc:
+        return str(exc).splitlines()[0]
+    return None
+
+
+def still_tank(scheme: dict, case_name: str, d0: float, end_time: float,
+               mean_from: float = 0.5, threads: int | None = None,
+               dt_max: float | None = None) -> dict:
+    """Still water in ``hydrostatic`` or in ``dam-break`` with the column filling the tank
+    (adaptive step at the default ``cfl``, no ``dt_max`` unless given); the metrics of the
+    module doc."""
+    from mpsflow.cases import get_case
+    from mpsflow.particles import FLUID
+    from mpsflow.simulation import Simulation
+
+    case = get_case(case_name)
+    extra = {}
+    if case_name == "dam-break":
+        extra["geometry"] = {"column_width": 0.584, "column_height": 0.146}
+    p = case.parameters(particle_distance=d0, end_time=end_time, output_interval=end_time,
+                        dt_max=dt_max, threads=threads, **extra, **scheme)
+    if case_name == "dam-break":
+        width, depth, top = 0.584, 0.146, p.geometry.tank_height
+    else:
+        width, depth = p.geometry.width, p.geometry.depth
+        top = depth + 3 * d0
+    setup = case.build(p)
+    fluid = setup.particles.kind == FLUID
+    sim = Simulation(p, setup)
+    acc = {"p": 0.0, "y": 0.0, "samples": 0, "outside": 0, "vmax": 0.0, "sq": 0.0,
+           "count": 0, "dt": [], "vmax_all": 0.0}
+    nbins = int(np.ceil((depth + 3 * d0) / d0)) + 2
+
+    def record(sim, info):
+        part = sim.particles
+        pos, vel = part.pos[fluid], part.vel[fluid]
+        acc["dt"].append(info.dt)
+        inside = ((pos[:, 0] >= 0.0) & (pos[:, 0] <= width) & (pos[:, -1] >= 0.0)
+                  & (pos[:, -1] <= top))
+        acc["outside"] = max(acc["outside"], int((~inside).sum()))
+        speed = float(np.sqrt((vel**2).sum(axis=1)).max())
+        acc["vmax_all"] = max(acc["vmax_all"], speed)
+        if sim.time < mean_from - 1e-9:
+            return
+        acc["vmax"] = max(acc["vmax"], speed)
+        pr = part.pressure[fluid]
+        acc["p"] = acc["p"] + pr
+        acc["y"] = acc["y"] + pos[:, -1]
+        acc["samples"] += 1
+        band = np.clip(np.floor(pos[:, -1] / d0).astype(int) + 1, 0, nbins - 1)
+        count = np.bincount(band, minlength=nbins)
+        mean = np.bincount(band, weights=pr, minlength=nbins) / np.maximum(count, 1)
+        acc["sq"] += float(((pr - mean[band]) ** 2).sum())
+        acc["count"] += pr.size
+
+    sim.callbacks.append(record)
+    t0 = time.perf_counter()
+    failed = _run(sim)
+    wall = time.perf_counter() - t0
+    out = {"case": case_name, "d0": d0, "dt_max": dt_max, "depth": depth, "fluid": int(fluid.sum()),
+           "end_time": end_time, "time_reached": sim.time, "steps": sim.stats.steps,
+           "mean_dt": float(np.mean(acc["dt"])) if acc["dt"] else None,
+           "lost": acc["outside"], "wall_s": round(wall, 1),
+           "vmax_whole_run_over_sqrt_gH": acc["vmax_all"] / np.sqrt(G * depth)}
+    if acc["samples"]:
+        y = acc["y"] / acc["samples"]
+        p_mean = acc["p"] / acc["samples"]
+        exact = RHO * G * (depth - y)
+        out.update(
+            vmax_over_sqrt_gH=acc["vmax"] / np.sqrt(G * depth),
+            pressure_l2=float(np.linalg.norm(p_mean - exact) / np.linalg.norm(exact)),
+            pressure_scatter=float(np.sqrt(acc["sq"] / acc["count"]) / (RHO * G * depth)))
+    if failed:
+        out["failed"] = failed
+    return out
+
+
+def dam_break(scheme: dict, n: int, threads: int | None = None) -> dict:
+    """The ``dam-break`` front at ``d0 = L/n`` to ``T = 2.5`` against every reference."""
+    from mpsflow.analysis import surge
+    from mpsflow.cases import get_case
+    from mpsflow.cases.dam_break import L_KO, end_time_for
+    from mpsflow.simulation import Simulation
+
+    case = get_case("dam-break")
+    p = case.parameters(particle_distance=L_KO / n, end_time=end_time_for(2.5),
+                        output_interval=1.0, threads=threads, **scheme)
+    sim = Simulation(p, case.build(p))
+    front = surge.FrontRecorder(sim, link=p.re_number_density)
+    sim.callbacks.append(front)
+    t0 = time.perf_counter()
+    failed = _run(sim)
+    wall = time.perf_counter() - t0
+    T, Z = surge.scaled(front.t, front.x, L_KO)
+    out = {"n": n, "d0": L_KO / n, "T_reached": float(T[-1]), "steps": sim.stats.steps,
+           "wall_s": round(wall, 1)}
+    short = {"Koshizuka & Oka 1996, experiment": "ko_experiment",
+             "Martin & Moyce 1952, a = 1.125 in": "mm_1.125in",
+             "Martin & Moyce 1952, a = 2.25 in": "mm_2.25in",
+             "Koshizuka & Oka 1996, MPS": "ko_mps"}
+    if not failed:
+        for name, (rms, mean) in surge.compare_with_references(T, Z).items():
+            out[short[name]] = {"rms": rms, "mean": mean}
+    else:
+        out["failed"] = failed
+    return out
+
+
+def moving_mean(t: np.ndarray, x: np.ndarray, width: float) -> np.ndarray:
+    """Mean of ``x`` over ``|t' - t| <= width/2`` at each ``t`` (uneven samples allowed)."""
+    c = np.concatenate([[0.0], np.cumsum(x)])
+    lo = np.searchsorted(t, t - width / 2, side="left")
+    hi = np.searchsorted(t, t + width / 2, side="right")
+    return (c[hi] - c[lo]) / (hi - lo)
+
+
+def lobovsky(scheme: dict, d0: float, end_t_star: float = 5.6,
+             threads: int | None = None) -> dict:
+    """Sensor 1 of ``dam-break-lobovsky`` at ``d0``: impact time, plateau mean, noise."""
+    from mpsflow.cases import get_case
+    from mpsflow.cases import lobovsky as lob
+    from mpsflow.simulation import Simulation
+
+    case = get_case("dam-break-lobovsky")
+    p = case.parameters(particle_distance=d0, end_time=lob.end_time_for(end_t_star),
+                        output_interval=0.1, threads=threads, **scheme)
+    sim = Simulation(p, case.build(p), None)
+    t0 = time.perf_counter()
+    failed = _run(sim)
+    wall = time.perf_counter() - t0
+    data = next(r for r in sim.recorders if r.spec.name == "P1").data()
+    t_star = np.asarray(data["time_s"]) * np.sqrt(lob.G / lob.H)
+    p_star = np.nan_to_num(np.asarray(data["pressure_Pa"]) / (p.density * lob.G * lob.H))
+    rise_ref, mean_ref = lob.measured("P1")
+    out = {"d0": d0, "t_star_reached": float(sim.time * np.sqrt(lob.G / lob.H)),
+           "steps": sim.stats.steps, "wall_s": round(wall, 1),
+           "impact_t_star": lob.rise_time(t_star, p_star), "impact_measured": rise_ref,
+           "plateau_mean": lob.window_mean(t_star, p_star), "plateau_measured": mean_ref}
+    out["plateau_ratio"] = out["plateau_mean"] / mean_ref
+    sel = (t_star >= lob.MEAN_WINDOW[0]) & (t_star <= lob.MEAN_WINDOW[1])
+    if sel.any():
+        smooth = moving_mean(t_star, p_star, 0.1)
+        out["noise_std"] = float(np.std(p_star[sel] - smooth[sel]))
+        out["std"] = float(np.std(p_star[sel]))
+    if failed:
+        out["failed"] = failed
+    return out
+
+
+METRICS = ("still-hydrostatic", "still-dam-break", "dam-break", "lobovsky")
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scheme", default="gotoh-1999",
+                    help=f"a preset ({', '.join(SCHEMES)}) or a JSON object of overrides")
+    ap.add_argument("--metric", action="append", choices=METRICS + ("all",),
+                    help="metric to run (repeatable; default all)")
+    ap.add_argument("--time", type=float, default=3.0, help="still-tank physical time (s)")
+    ap.add_argument("--dt-max", type=float, default=None,
+                    help="still tanks: an upper bound of the step (s; the issue's measure has"
+                    " none)")
+    ap.add_argument("--d0", type=float, default=0.01, help="hydrostatic tank d0 (m)")
+    ap.add_argument("--n", type=int, action="append",
+                    help="dam break (and its still tank) d0 = L/n (repeatable; default 20)")
+    ap.add_argument("--lobovsky-d0", type=float, default=1.61 / 80, help="Lobovsky d0 (m)")
+    ap.add_argument("--threads", type=int, default=None, help="numba threads")
+    ap.add_argument("--json", type=Path, help="also append the lines to this file")
+    args = ap.parse_args(argv)
+
+    if args.scheme in SCHEMES:
+        name, scheme = args.scheme, dict(SCHEMES[args.scheme])
+    else:
+        scheme = json.loads(args.scheme)
+        name = "custom"
+    metrics = args.metric or ["all"]
+    if "all" in metrics:
+        metrics = list(METRICS)
+    ns = args.n or [20]
+    from mpsflow.cases.dam_break import L_KO
+
+    stamp = {"scheme": name, "overrides": scheme, "tree": tree(),
+             "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M")}
+    for metric in metrics:
+        if metric == "still-hydrostatic":
+            results = [still_tank(scheme, "hydrostatic", args.d0, args.time,
+                                  threads=args.threads, dt_max=args.dt_max)]
+        elif metric == "still-dam-break":
+            results = [still_tank(scheme, "dam-break", L_KO / n, args.time,
+                                  threads=args.threads, dt_max=args.dt_max) for n in ns]
+        elif metric == "dam-break":
+            results = [dam_break(scheme, n, threads=args.threads) for n in ns]
+        else:
+            results = [lobovsky(scheme, args.lobovsky_d0, threads=args.threads)]
+        for r in results:
+            line = json.dumps({"metric": metric, **stamp, **r}, default=float)
+            print(line, flush=True)
+            if args.json:
+                with open(args.json, "a") as f:
+                    f.write(line + "\n")
+
+
+if __name__ == "__main__":
+    main()
