@@ -29,6 +29,7 @@ from .kernels.operators import lattice_reference
 from .neighbors import NeighborList
 from .params import Parameters
 from .physics.pressure_gradient import make_pressure_gradient
+from .physics.shifting import make_shifting
 from .solvers.linear import make_linear_solver
 from .state import Model, State
 
@@ -113,6 +114,8 @@ def build_model(p: Parameters, setup: CaseSetup) -> Model:
         velocity_zones=tuple(setup.velocity_zones),
         pressure_gradient=make_pressure_gradient(p.pressure_gradient, p.stabilizer_radius * d0),
         surface_walls_in_gradient=p.surface_walls_in_gradient,
+        shifting=make_shifting(p.shifting, p.shifting_coefficient, d0, p.re_gradient * d0,
+                               n0_g, p.re_laplacian * d0),
     )
 
 

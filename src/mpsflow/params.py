@@ -13,6 +13,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from .physics.pressure_gradient import GRADIENTS
+from .physics.shifting import SHIFTINGS
 from .solvers.linear import METHODS
 
 # the pressure-solver strategies of mpsflow.solvers.linear, by name
@@ -21,6 +22,9 @@ SolverMethod = Literal[METHODS]
 
 # the allowed values of pressure_gradient: the models physics/pressure_gradient.py offers
 GradientKind = Literal[tuple(GRADIENTS)]
+
+# the allowed values of shifting: the models physics/shifting.py offers
+ShiftingKind = Literal[tuple(SHIFTINGS)]
 
 
 class Section(BaseModel):
@@ -160,6 +164,12 @@ class Parameters(Section):
     )
     surface_walls_in_gradient: bool = Field(
         True, description="walls on the free surface enter the pressure gradient"
+    )
+    shifting: ShiftingKind = Field(
+        "none", description="particle shifting: none, or lind (Lind et al. 2012)"
+    )
+    shifting_coefficient: float = Field(
+        2.0, gt=0.0, le=10.0, description="lind: coefficient A of D = A d0 |u| dt"
     )
     clip_negative_pressure: bool = Field(True, description="set negative pressures to zero")
     collision: bool = Field(True, description="collision correction of close pairs")

@@ -16,6 +16,7 @@ import numpy as np
 
 from .neighbors import NeighborList
 from .particles import DUMMY, FLUID, WALL, Particles
+from .physics.shifting import NoShifting
 from .physics.walls import MovingWall, VelocityZone
 from .solvers.linear import SolveInfo
 
@@ -72,6 +73,8 @@ class Model:
     velocity_zones: tuple[VelocityZone, ...] = ()
     # whether wall particles on the free surface (walls above the water) enter it
     surface_walls_in_gradient: bool = True
+    # particle shifting after the correction (mpsflow.physics.shifting); off by default
+    shifting: object = NoShifting()
 
 
 @dataclass

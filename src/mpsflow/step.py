@@ -19,6 +19,7 @@ from .stages.neighbors import update_neighbors
 from .stages.number_density import number_density
 from .stages.predict import predict
 from .stages.pressure import solve_pressure
+from .stages.shift import shift
 from .stages.time_step import stable_dt
 from .state import Model, State, StepInfo
 
@@ -36,6 +37,7 @@ def step(model: Model, s: State, dt: float) -> StepInfo:
     detect_free_surface(model, s)
     solve = solve_pressure(model, s, dt)
     correct(model, s, dt)
+    shift(model, s, dt)
     s.time += dt
     s.step += 1
     for zone in model.velocity_zones:

@@ -1,0 +1,23 @@
+"""Stage 8: particle shifting (regularisation of the particle distribution)."""
+
+from __future__ import annotations
+
+from ..state import Model, State, per_particle, timed
+
+
+@timed("correction")
+def shift(model: Model, s: State, dt: float) -> None:
+    """Stage 8: ``r = r + dr`` at fluid particles with ``model.shifting``'s shift ``dr``
+    (:mod:`mpsflow.physics.shifting`); nothing when shifting is off.
+
+    Every particle enters the concentration (walls and dummies complete the lattice at
+    the walls, as in the number density); the particles flagged free surface at this
+    step shift only along the surface."""
+    if not model.shifting.active:
+        return
+    p = s.particles
+    nl = s.neighbors
+    with per_particle():
+        model.shifting.displacement(p.pos, p.vel, nl.offsets, nl.indices, model.period,
+                                    s.fluid, s.everyone, p.free_surface, dt, s.work)
+    p.pos += s.work
