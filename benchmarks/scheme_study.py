@@ -35,8 +35,9 @@ Metrics (the issue "One modern MPS scheme for every case"):
   against the measured 2.444, its mean over ``3.5 <= t* <= 5.5`` against 0.671, and its
   noise there (std of ``p*`` about its ``0.1 t*`` moving mean).
 
-A run stopped by the health checks reports ``"failed"`` with the message and the time
-reached; the metrics then cover the run up to the stop.
+A run stopped by the health checks (or a still tank faster than ``sqrt(g H)``) reports
+``"failed"`` with the message and the time reached; the metrics then cover the run up to
+the stop.  Unstable runs are chaotic: the time of a failure moves from run to run.
 """
 
 from __future__ import annotations
@@ -71,6 +72,9 @@ SCHEMES: dict[str, dict] = {
     # the paper's minimum gradient with the mixed source (Tanaka & Masunaga 2010)
     "minimum-mixed-0.05": {**_PAPER, "pressure_source": "mixed", "relaxation": 0.05},
 }
+# each of them with the Fickian shifting of Lind et al. (2012), coefficient A = 2
+SCHEMES.update({f"{name}+lind": {**scheme, "shifting": "lind", "shifting_coefficient": 2.0}
+                for name, scheme in list(SCHEMES.items())})
 
 
 def tree() -> str:
@@ -86,23 +90,30 @@ def tree() -> str:
         return "unknown"
 
 
+class Diverged(RuntimeError):
+    """A still tank went past the speed at which the run is given up."""
+
+
 def _run(sim, end_time: float | None = None) -> str | None:
-    """Run ``sim``; the health check's message if it stopped the run, else None."""
+    """Run ``sim``; the message of the health check or :class:`Diverged` that stopped
+    it, else None."""
     from mpsflow.health import SimulationError
 
     try:
         sim.run(end_time)
-    except SimulationError as exc:
+    except (SimulationError, Diverged) as exc:
         return str(exc).splitlines()[0]
     return None
 
 
 def still_tank(scheme: dict, case_name: str, d0: float, end_time: float,
                mean_from: float = 0.5, threads: int | None = None,
-               dt_max: float | None = None) -> dict:
+               dt_max: float | None = None, give_up: float = 1.0) -> dict:
     """Still water in ``hydrostatic`` or in ``dam-break`` with the column filling the tank
     (adaptive step at the default ``cfl``, no ``dt_max`` unless given); the metrics of the
-    module doc."""
+    module doc.  The run is given up (``"failed"``) once a fluid particle is faster than
+    ``give_up sqrt(g H)`` (a diverging tank slows to a crawl before the health checks
+    stop it)."""
     from mpsflow.cases import get_case
     from mpsflow.particles import FLUID
     from mpsflow.simulation import Simulation
@@ -134,6 +145,9 @@ def still_tank(scheme: dict, case_name: str, d0: float, end_time: float,
         acc["outside"] = max(acc["outside"], int((~inside).sum()))
         speed = float(np.sqrt((vel**2).sum(axis=1)).max())
         acc["vmax_all"] = max(acc["vmax_all"], speed)
+        if speed > give_up * np.sqrt(G * depth):
+            raise Diverged(f"t = {sim.time:.4g} s: fluid speed {speed:.3g} m/s, above "
+                           f"{give_up:g} sqrt(g H): given up")
         if sim.time < mean_from - 1e-9:
             return
         acc["vmax"] = max(acc["vmax"], speed)
