@@ -5,16 +5,20 @@ from __future__ import annotations
 from ..state import Model, State, per_particle, timed
 
 
-@timed("correction")
 def shift(model: Model, s: State, dt: float) -> None:
     """Stage 8: ``r = r + dr`` at fluid particles with ``model.shifting``'s shift ``dr``
-    (:mod:`mpsflow.physics.shifting`); nothing when shifting is off.
+    (:mod:`mpsflow.physics.shifting`); nothing (not even a timer entry) when shifting is
+    off.
 
     Every particle enters the concentration (walls and dummies complete the lattice at
     the walls, as in the number density); the particles flagged free surface at this
     step shift only along the surface."""
-    if not model.shifting.active:
-        return
+    if model.shifting.active:
+        _shift(model, s, dt)
+
+
+@timed("correction")
+def _shift(model: Model, s: State, dt: float) -> None:
     p = s.particles
     nl = s.neighbors
     with per_particle():
