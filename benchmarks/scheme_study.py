@@ -145,12 +145,13 @@ def still_tank(scheme: dict, case_name: str, d0: float, end_time: float,
         acc["outside"] = max(acc["outside"], int((~inside).sum()))
         speed = float(np.sqrt((vel**2).sum(axis=1)).max())
         acc["vmax_all"] = max(acc["vmax_all"], speed)
+        if sim.time >= mean_from - 1e-9:
+            acc["vmax"] = max(acc["vmax"], speed)
         if speed > give_up * np.sqrt(G * depth):
             raise Diverged(f"t = {sim.time:.4g} s: fluid speed {speed:.3g} m/s, above "
                            f"{give_up:g} sqrt(g H): given up")
         if sim.time < mean_from - 1e-9:
             return
-        acc["vmax"] = max(acc["vmax"], speed)
         pr = part.pressure[fluid]
         acc["p"] = acc["p"] + pr
         acc["y"] = acc["y"] + pos[:, -1]
