@@ -8,7 +8,7 @@ from conftest import lattice, random_cloud
 
 from mpsflow.build import build_model
 from mpsflow.cases import get_case
-from mpsflow.kernels import shifting_reference as ref
+from mpsflow.kernels import reference as ref
 from mpsflow.kernels.shifting import shifting_displacement
 from mpsflow.neighbors import build_pairs
 from mpsflow.physics.shifting import LindShifting, NoShifting

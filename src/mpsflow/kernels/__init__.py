@@ -2,13 +2,14 @@
 
 The kernels over particle pairs (:mod:`~mpsflow.kernels.operators`,
 :mod:`~mpsflow.kernels.sps`, the explicit acceleration of :mod:`~mpsflow.kernels.stages`,
-the pressure matrix of :mod:`mpsflow.solvers.assembly` and the dry walls of
-:mod:`mpsflow.physics.dry_walls`) loop over the neighbour lists with
-:mod:`~mpsflow.kernels.pairs`.  Each of them, and each of the step's update stages, has a
-plain NumPy twin in :mod:`mpsflow.kernels.reference` that it is tested against on random
-clouds in 2D and 3D.  The reductions of :mod:`~mpsflow.kernels.stages` (``max_speed``,
-``bounding_box``, ``outside_box``) are tested against NumPy expressions in their tests;
-:mod:`~mpsflow.kernels.probe` measures the machine.
+the pressure matrix of :mod:`mpsflow.solvers.assembly`, the dry walls of
+:mod:`mpsflow.physics.dry_walls` and the shift of :mod:`~mpsflow.kernels.shifting`) loop
+over the neighbour lists with :mod:`~mpsflow.kernels.pairs`.  Each of them, and each of
+the step's update stages, has a plain NumPy twin in :mod:`mpsflow.kernels.reference` that
+it is tested against on random clouds in 2D and 3D.  The reductions of
+:mod:`~mpsflow.kernels.stages` (``max_speed``, ``bounding_box``, ``outside_box``) are
+tested against NumPy expressions in their tests; :mod:`~mpsflow.kernels.probe` measures
+the machine.
 """
 
 import numpy as np

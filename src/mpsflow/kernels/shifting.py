@@ -13,9 +13,9 @@ Gotoh & Shimizu 2017): ``dr <- (I - n n^T) dr`` with the outward normal
 radius ``re_normal``, so that the surface does not move along its normal.  The length
 of the shift is capped at ``limit``.
 
-Kernels take arrays and numbers only and use the CSR neighbour lists of
-:mod:`mpsflow.neighbors` with the minimum image in periodic directions; its NumPy twin
-is :mod:`mpsflow.kernels.shifting_reference`.
+The kernel is a pair term on :mod:`mpsflow.kernels.pairs` (one loop over the
+neighbours within the larger radius gives both sums); its NumPy twin is
+:func:`mpsflow.kernels.reference.shifting_displacement`.
 """
 
 from __future__ import annotations
@@ -23,7 +23,30 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from . import U
+from .pairs import component, each_within, store
+
+
+@nb.njit(cache=True, inline="always")
+def _shift_term(acc, data, pos, period, i, j, r2, w):
+    """``g += r_ij (re/r - 1)/r^2`` within ``re`` and ``m += r_ij (re_n/r - 1)/r^2``
+    within ``re_n``; ``data = (re, re_n)``, the loop's radius the larger of the two."""
+    g0, g1, g2, m0, m1, m2 = acc
+    dim = pos.shape[1]
+    r = np.sqrt(r2)
+    fg = (data[0] / r - 1.0) / r2 if r2 <= data[0] * data[0] else 0.0
+    fm = (data[1] / r - 1.0) / r2 if r2 <= data[1] * data[1] else 0.0
+    dx = component(pos, i, j, 0, period)
+    g0 += fg * dx
+    m0 += fm * dx
+    if dim > 1:
+        dx = component(pos, i, j, 1, period)
+        g1 += fg * dx
+        m1 += fm * dx
+    if dim > 2:
+        dx = component(pos, i, j, 2, period)
+        g2 += fg * dx
+        m2 += fm * dx
+    return g0, g1, g2, m0, m1, m2
 
 
 @nb.njit(cache=True, parallel=True)
@@ -34,8 +57,8 @@ def shifting_displacement(pos, vel, offsets, indices, re, re_normal, n0, period,
     ``surface_i`` the particles that shift only tangentially."""
     n, dim = pos.shape
     scale = dim / n0
-    re2 = re * re
-    rn2 = re_normal * re_normal
+    data = (re, re_normal)
+    reach = max(re, re_normal)
     for i in nb.prange(n):
         for d in range(dim):
             out[i, d] = 0.0
@@ -46,49 +69,22 @@ def shifting_displacement(pos, vel, offsets, indices, re, re_normal, n0, period,
             speed2 += vel[i, d] * vel[i, d]
         if speed2 == 0.0:
             continue
-        g = np.zeros(dim)
-        m = np.zeros(dim)
-        dx = np.zeros(dim)
-        for k in range(U(offsets[i]), U(offsets[i + 1])):
-            j = indices[k]
-            if j == i or not source_j[j]:
-                continue
-            r2 = 0.0
-            for d in range(dim):
-                x = pos[j, d] - pos[i, d]
-                if period[d] > 0.0:
-                    x -= period[d] * np.round(x / period[d])
-                dx[d] = x
-                r2 += x * x
-            if r2 <= 0.0:
-                continue
-            r = np.sqrt(r2)
-            if r2 <= re2:
-                w = (re / r - 1.0) / r2
-                for d in range(dim):
-                    g[d] += dx[d] * w
-            if r2 <= rn2:
-                w = (re_normal / r - 1.0) / r2
-                for d in range(dim):
-                    m[d] += dx[d] * w
+        g0, g1, g2, m0, m1, m2 = each_within(_shift_term, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+                                             data, pos, offsets, indices, i, period, reach,
+                                             source_j)
         amount = -coef * np.sqrt(speed2) * scale
-        for d in range(dim):
-            g[d] *= amount
+        g0 *= amount
+        g1 *= amount
+        g2 *= amount
         if surface_i[i]:
-            mm = 0.0
-            for d in range(dim):
-                mm += m[d] * m[d]
+            mm = m0 * m0 + m1 * m1 + m2 * m2
             if mm > 0.0:
-                gm = 0.0
-                for d in range(dim):
-                    gm += g[d] * m[d]
-                for d in range(dim):
-                    g[d] -= gm * m[d] / mm
-        length2 = 0.0
-        for d in range(dim):
-            length2 += g[d] * g[d]
+                gm = (g0 * m0 + g1 * m1 + g2 * m2) / mm
+                g0 -= gm * m0
+                g1 -= gm * m1
+                g2 -= gm * m2
+        length2 = g0 * g0 + g1 * g1 + g2 * g2
         factor = 1.0
         if length2 > limit * limit:
             factor = limit / np.sqrt(length2)
-        for d in range(dim):
-            out[i, d] = g[d] * factor
+        store(out, i, (g0, g1, g2), factor)
