@@ -190,3 +190,23 @@ def test_warnings_are_one_line_per_kind_and_output_interval():
     log.flush()
     assert lines[-1] == "mpsflow: warning: 1 more courant warning(s) since t = 0.6 s"
     assert log.count == 8 and len(lines) == 4
+
+
+def test_a_case_without_a_speed_scale_has_no_speed_check():
+    """No gravity, no moving wall or inflow and fluid at rest: the reference speed is 0,
+    and round-off velocities must not count as a runaway."""
+    from types import SimpleNamespace
+
+    from mpsflow.health import HealthMonitor
+    from mpsflow.params import HealthParameters
+
+    h = HealthMonitor(HealthParameters(), d0=0.01, fixed_dt=None, tolerance=1e-6,
+                      bounds=(np.zeros(2), np.ones(2)), gravity=np.zeros(2),
+                      initial_speed=0.0, case_speed=None, n_fluid=3)
+    p = SimpleNamespace(vel=np.full((3, 2), 1e-15), pos=np.full((3, 2), 0.5),
+                        group=np.full(3, -1))
+    assert h.reference_speed == 0.0
+    assert h.check_runaway(p, np.ones(3, bool), None) is None
+    h.drive(0.1)  # a wall starts moving: the check is back
+    p.vel[1] = [1.0, 0.0]
+    assert h.check_runaway(p, np.ones(3, bool), None).kind == "runaway"

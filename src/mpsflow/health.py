@@ -197,8 +197,9 @@ class HealthMonitor:
         p = particles
         limit = h.runaway_speed_factor * self.reference_speed
         # moving walls count too in max_speed, but never pass the limit: their speed is
-        # part of the reference
-        if max_speed(p.vel, fluid, p.group) > limit:
+        # part of the reference.  A case with no speed scale at all (no gravity, no
+        # driving, at rest) has no speed check: round-off must not stop it.
+        if limit > 0.0 and max_speed(p.vel, fluid, p.group) > limit:
             speed2 = (p.vel * p.vel).sum(axis=1)
             speed2[~fluid] = 0.0
             i = int(np.argmax(speed2))
