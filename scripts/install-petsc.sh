@@ -12,21 +12,22 @@
 set -euo pipefail
 
 PYTHON=${PYTHON:-python}
-PETSC_DIR=${PETSC_DIR:-/usr/lib/petscdir/petsc3.18/x86_64-linux-gnu-real}
 PETSC4PY_VERSION=${PETSC4PY_VERSION:-3.18.5}
-export PETSC_DIR
 
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
 
 have_python_module() { "$PYTHON" -c "import $1" >/dev/null 2>&1; }
 
-if [ ! -f "$PETSC_DIR/include/petsc.h" ] || ! command -v mpiexec >/dev/null 2>&1; then
+if ! pkg-config --exists PETSc || ! command -v mpiexec >/dev/null 2>&1; then
     echo "install-petsc: installing petsc-dev and Open MPI (apt-get)"
     $SUDO apt-get update -qq
     $SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
-        petsc-dev openmpi-bin libopenmpi-dev >/dev/null
+        petsc-dev openmpi-bin libopenmpi-dev pkg-config >/dev/null
 fi
+# where the system's PETSc lives, as its pkg-config file says (unless PETSC_DIR is given)
+PETSC_DIR=${PETSC_DIR:-$(pkg-config --variable=prefix PETSc)}
+export PETSC_DIR
 
 if ! have_python_module mpi4py; then
     echo "install-petsc: installing mpi4py (binary wheel)"
