@@ -1,6 +1,6 @@
 """PETSc's CG + algebraic multigrid against the compiled multigrid CG, on the same systems.
 
-Runs a benchmark case of :mod:`mpsflow.bench` (after an untimed advance to
+Runs a benchmark case of :mod:`mpsflow.perf.bench` (after an untimed advance to
 ``--from-time``) and keeps the pressure systems of ``--systems`` consecutive steps
 (matrix, right-hand side, warm start).  Every solver then solves that sequence in
 order, as in a run (one strategy object, so a preconditioner is built and reused as it
@@ -27,39 +27,17 @@ import time
 
 
 def capture(case_name: str, steps: int, systems: int, from_time: float):
-    """``(systems, particles)``: the pressure systems ``(A, b, x0)`` of the ``systems``
-    steps after ``steps`` steps of the benchmark case (itself after an untimed advance
-    to ``from_time``), solved by the case's own solver."""
-    from mpsflow import bench
+    """``(systems, particles, solver parameters, time)``: the pressure systems
+    ``(A, b, x0)`` of the ``systems`` steps after ``steps`` steps of the benchmark case
+    (itself after an untimed advance to ``from_time``), solved by the case's own solver;
+    ``time`` is when the first of them starts."""
+    from mpsflow.perf import bench
 
-    case = next((c for c in bench.CASES if c.name == case_name), None)
-    if case is None:
-        sys.exit(f"unknown case '{case_name}' (known: "
-                 f"{', '.join(c.name for c in bench.CASES)})")
-    spec = bench._spec(case, 1, False, {})
-    if isinstance(spec, str):
-        sys.exit(spec)
-    sim, params, _ = bench._simulation(spec)
-    far = params.end_time
-    if from_time > 0:
-        try:
-            bench.develop(sim, far, from_time, case.case)
-        except ValueError as exc:
-            sys.exit(str(exc))
-    for _ in range(steps):
-        sim.advance(far)
-    caught = []
-    start = sim.state.time
-    solve = sim.state.solver.solve
-
-    def keep(A, b, x0):
-        caught.append((A.copy(), b.copy(), x0.copy()))
-        return solve(A, b, x0)
-
-    sim.state.solver.solve = keep
-    for _ in range(systems):
-        sim.advance(far)
-    return caught, sim.particles.n, params.solver, start
+    try:
+        caught, sim, start = bench.capture_systems(case_name, from_time, steps, systems)
+    except ValueError as exc:
+        sys.exit(str(exc))
+    return caught, sim.particles.n, sim.params.solver, start
 
 
 def make(name: str, tolerance: float, max_iterations: int):

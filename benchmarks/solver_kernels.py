@@ -32,30 +32,11 @@ def capture(case_name: str, steps: int, from_time: float):
     the benchmark case ``case_name`` (after advancing, untimed, to ``from_time``)."""
     from mpsflow.perf import bench
 
-    case = next((c for c in bench.CASES if c.name == case_name), None)
-    if case is None:
-        sys.exit(f"unknown case '{case_name}' (known: "
-                 f"{', '.join(c.name for c in bench.CASES)})")
-    spec = bench._spec(case, 1, False, {})
-    if isinstance(spec, str):
-        sys.exit(spec)
-    sim, params, _ = bench._simulation(spec)
-    far = params.end_time
     try:
-        bench.develop(sim, far, from_time, case.case)
+        systems, sim, _ = bench.capture_systems(case_name, from_time, steps - 1, 1)
     except ValueError as exc:
         sys.exit(str(exc))
-    caught = []
-    solve = sim.state.solver.solve
-
-    def keep(A, b, x0):
-        caught[:] = [(A.copy(), b.copy(), x0.copy())]
-        return solve(A, b, x0)
-
-    sim.state.solver.solve = keep
-    for _ in range(steps):
-        sim.advance(far)
-    return (*caught[0], sim.particles.n)
+    return (*systems[0], sim.particles.n)
 
 
 def main(argv: list[str] | None = None) -> int:

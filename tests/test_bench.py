@@ -131,3 +131,15 @@ def test_machine_probe_reports_bandwidths_and_speedups():
     assert lines[2].startswith("machine (start): 1 thr memory ")
     assert "2 thr memory" in lines[2] and "arithmetic x" in lines[2]
     assert lines[3] == "machine (end): MemoryError"
+
+
+def test_capture_systems_keeps_consecutive_pressure_systems():
+    systems, sim, start = bench.capture_systems("dam-break-5k", 0.0, 1, 2)
+    assert len(systems) == 2 and sim.state.step == 3
+    assert 0.0 < start < sim.time
+    for A, b, x0 in systems:
+        assert A.shape == (b.size, b.size) == (x0.size, x0.size)
+    assert systems[0][1] is not systems[1][1]  # copies, not the solver's own arrays
+    assert "solve" not in vars(sim.state.solver)  # the solver is its own again
+    with pytest.raises(ValueError, match="unknown case 'nope'"):
+        bench.capture_systems("nope", 0.0, 0, 1)

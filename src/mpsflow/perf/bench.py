@@ -201,6 +201,41 @@ def develop(sim, far: float, from_time: float, case: str) -> None:
         sim.advance(far)
 
 
+
+def capture_systems(case_name: str, from_time: float, skip: int, count: int):
+    """``(systems, sim, start)``: the pressure systems ``(A, b, x0)`` of ``count`` consecutive
+    steps of the benchmark case ``case_name``, after an untimed advance to ``from_time``
+    (see :func:`develop`) and ``skip`` more steps; every system is solved by the case's
+    own solver as in a run; ``start`` is the time the first of them starts from.  Raises
+    ``ValueError`` (one line) for an unknown case or a ``from_time`` past its end."""
+    case = next((c for c in CASES if c.name == case_name), None)
+    if case is None:
+        raise ValueError(f"unknown case '{case_name}' (known: "
+                         f"{', '.join(c.name for c in CASES)})")
+    spec = _spec(case, 1, False, {})
+    if isinstance(spec, str):
+        raise ValueError(spec)
+    sim, params, _ = _simulation(spec)
+    far = params.end_time
+    develop(sim, far, from_time, case.case)
+    for _ in range(skip):
+        sim.advance(far)
+    caught = []
+    start = sim.state.time
+    solve = sim.state.solver.solve
+
+    def keep(A, b, x0):
+        caught.append((A.copy(), b.copy(), x0.copy()))
+        return solve(A, b, x0)
+
+    sim.state.solver.solve = keep
+    try:
+        for _ in range(count):
+            sim.advance(far)
+    finally:
+        del sim.state.solver.solve  # the strategy's own method again
+    return caught, sim, start
+
 def run_one(spec: dict) -> dict:
     """Run one benchmark in this process; ``spec`` comes from :func:`_spec`."""
     from . import allocator
