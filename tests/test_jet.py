@@ -9,6 +9,7 @@ import pytest
 from mpsflow.cases import get_case, jet
 from mpsflow.cases.jet.statistics import read_table
 from mpsflow.config import load_case
+from mpsflow.geometry import support_layers
 from mpsflow.particles import DUMMY, FLUID, WALL
 from mpsflow.simulation import Simulation
 
@@ -54,7 +55,7 @@ def test_walls_close_the_tank_and_cover_the_far_wall_travel():
     travel = int(np.ceil(jet.far_wall_speed_ratio(p) * jet.piston_travel(p.end_time, p) / d0))
     n_t = round(p.jet.tank_length / d0)
     n_h = round(p.jet.tank_height / d0)
-    reach = jet.layer_count(p)
+    reach = support_layers(p)
     fluid = np.floor(setup.particles.pos[setup.particles.kind == FLUID] / d0).astype(int)
     wet = {tuple(c) for c in fluid.tolist()}
     wet |= {(i, j) for i in range(n_t, n_t + travel) for j in range(n_h)}

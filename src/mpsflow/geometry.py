@@ -14,6 +14,24 @@ import numpy as np
 from .particles import DUMMY, FLUID, WALL, Particles
 
 
+def cells_along(length: float, d0: float, name: str) -> int:
+    """``length/d0`` as a whole number of particle spacings (ValueError naming ``name`` if
+    it is not)."""
+    count = int(np.rint(length / d0))
+    if count < 1 or abs(count * d0 - length) > 1e-6 * d0:
+        raise ValueError(f"{name} = {length:g} m must be a whole number of particle "
+                         f"spacings d0 = {d0:g} m")
+    return count
+
+
+def support_layers(p) -> int:
+    """Wall plus dummy rows around a fluid region of the parameters ``p``: the last solved
+    wall row has a full number density, and the fluid row next to a wall has every
+    neighbour within the largest radius (``p.cutoff``)."""
+    full_support = int(np.floor(p.cutoff / p.particle_distance + 1e-9))
+    return max(p.wall_layers + dummy_layers_for(p.re_number_density), full_support)
+
+
 def _cells(lo, hi, d0):
     lo = np.asarray(lo, float)
     hi = np.asarray(hi, float)

@@ -25,22 +25,13 @@ from typing import Literal
 import numpy as np
 from pydantic import Field, model_validator
 
-from ..geometry import dummy_layers_for, fill_box, fluid_block
+from ..geometry import cells_along, fill_box, fluid_block, support_layers
 from ..params import Parameters, Section, SolverMethod, SolverParameters
 from ..particles import DUMMY, NO_GROUP, WALL, Particles
 from ..physics.walls import MovingWall
 from .base import CaseDefinition, CaseSetup, register
 
 MOVING_WALL_GROUP = 1
-
-
-def cells_along(length: float, d0: float, name: str) -> int:
-    """``length/d0`` as a whole number of particle spacings (ValueError if it is not)."""
-    count = int(np.rint(length / d0))
-    if count < 1 or abs(count * d0 - length) > 1e-6 * d0:
-        raise ValueError(f"{name} = {length} m must be a whole number of particle "
-                         f"spacings d0 = {d0} m")
-    return count
 
 
 def wall_slab(lateral, y0: float, direction: int, layers: int, wall_layers: int, d0: float,
@@ -59,13 +50,6 @@ def wall_slab(lateral, y0: float, direction: int, layers: int, wall_layers: int,
     return Particles.create(pts, kind, group=np.full(len(pts), group))
 
 
-def wall_layer_count(p: Parameters) -> int:
-    """Solved wall rows plus dummies: the last wall row has a full number density, and the
-    fluid row next to the wall has every neighbour within the largest radius."""
-    full_support = int(np.floor(p.cutoff / p.particle_distance + 1e-9))
-    return max(p.wall_layers + dummy_layers_for(p.re_number_density), full_support)
-
-
 def channel_particles(p: Parameters, height: float, lateral, upper_group: int) -> Particles:
     """Fluid filling ``[0, lateral] x [0, height]`` and the two walls, in particle order
     fluid, lower wall, upper wall (the upper one in ``upper_group``)."""
@@ -74,7 +58,7 @@ def channel_particles(p: Parameters, height: float, lateral, upper_group: int) -
     lo = np.zeros(p.dim)
     hi = np.array([*lateral, height], dtype=float)
     water = fluid_block(lo, hi, d0)
-    layers = wall_layer_count(p)
+    layers = support_layers(p)
     lower = wall_slab(lateral, 0.0, -1, layers, p.wall_layers, d0, NO_GROUP)
     upper = wall_slab(lateral, height, +1, layers, p.wall_layers, d0, upper_group)
     return Particles.concatenate([water, lower, upper])

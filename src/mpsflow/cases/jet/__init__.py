@@ -14,7 +14,7 @@
   figures and ``metrics.json`` from the files of a finished run.
 """
 
-from .case import CASE, CASE_LONG, build, layer_count
+from .case import CASE, CASE_LONG, build
 from .parameters import (
     FAR_WALL_GROUP,
     PIPE_TAG,
@@ -31,4 +31,4 @@ from .parameters import (
 
 __all__ = ["CASE", "CASE_LONG", "FAR_WALL_GROUP", "PIPE_TAG", "PISTON_GROUP", "TANK_TAG",
            "JetLongParameters", "JetParameters", "JetSection", "build", "far_wall_speed_ratio",
-           "jet_velocity", "layer_count", "nozzle_axis", "piston_travel"]
+           "jet_velocity", "nozzle_axis", "piston_travel"]

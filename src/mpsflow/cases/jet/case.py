@@ -40,8 +40,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.ndimage import distance_transform_cdt
 
-from ...geometry import dummy_layers_for
-from ...params import Parameters
+from ...geometry import cells_along, support_layers
 from ...particles import DUMMY, FLUID, NO_GROUP, WALL, Particles
 from ...physics.walls import MovingWall, smooth_ramp
 from ..base import CaseDefinition, CaseSetup, register
@@ -59,22 +58,6 @@ from .parameters import (
     piston_travel,
 )
 from .recorder import JetRecorder
-
-
-def layer_count(p: Parameters) -> int:
-    """Wall plus dummy rows: the last wall row has a full number density and the fluid row
-    next to a wall has every neighbour within the largest radius."""
-    full_support = int(np.floor(p.cutoff / p.particle_distance + 1e-9))
-    return max(p.wall_layers + dummy_layers_for(p.re_number_density), full_support)
-
-
-def _cells(length: float, d0: float, name: str) -> int:
-    count = int(np.rint(length / d0))
-    if count < 1 or abs(count * d0 - length) > 1e-6 * d0:
-        raise ValueError(f"{name} = {length:g} m must be a whole number of particle spacings"
-                         f" d0 = {d0:g} m")
-    return count
-
 
 # ------------------------------------------------------------------ geometry
 
@@ -105,18 +88,18 @@ def _check(p: JetParameters) -> None:
 def build(p: JetParameters) -> CaseSetup:
     """Fluid, walls, piston and retreating far wall on one cell-centre lattice.
 
-    Every cell within ``layer_count`` cells (chessboard distance) of the fluid region or the
+    Every cell within ``support_layers`` cells (chessboard distance) of the fluid region or the
     tank's extension behind the far wall is a wall (distance <= ``wall_layers``) or a dummy.
     """
     _check(p)
     j = p.jet
     d0 = p.particle_distance
-    layers = layer_count(p)
-    n_t = _cells(j.tank_length, d0, "jet.tank_length")
-    n_h = _cells(j.tank_height, d0, "jet.tank_height")
-    n_p = _cells(j.pipe_length, d0, "jet.pipe_length")
-    n_b = _cells(2 * j.b0, d0, "2 jet.b0")
-    j_lo = _cells(nozzle_axis(p) - j.b0, d0, "jet.nozzle_y - jet.b0")
+    layers = support_layers(p)
+    n_t = cells_along(j.tank_length, d0, "jet.tank_length")
+    n_h = cells_along(j.tank_height, d0, "jet.tank_height")
+    n_p = cells_along(j.pipe_length, d0, "jet.pipe_length")
+    n_b = cells_along(2 * j.b0, d0, "2 jet.b0")
+    j_lo = cells_along(nozzle_axis(p) - j.b0, d0, "jet.nozzle_y - jet.b0")
     far_travel = far_wall_speed_ratio(p) * piston_travel(p.end_time, p)
     n_ext = int(np.ceil(far_travel / d0 - 1e-9)) + layers + 2
 
