@@ -73,7 +73,6 @@ class RunStatistics:
     residuals: list[float] = field(default_factory=list)
     dts: list[float] = field(default_factory=list)
     rebuilds: int = 0
-    lost: int = 0
     warnings: int = 0
     compile_seconds: float = 0.0  # spent compiling kernels (not loading them from the cache)
 
@@ -90,7 +89,7 @@ class RunStatistics:
                 "iterations": np.asarray(self.iterations, dtype=np.int64),
                 "residuals": np.asarray(self.residuals, dtype=np.float64),
                 "dts": np.asarray(self.dts, dtype=np.float64), "rebuilds": self.rebuilds,
-                "lost": self.lost, "warnings": self.warnings,
+                "warnings": self.warnings,
                 "compile_seconds": self.compile_seconds}
 
     def load_state_dict(self, d: dict) -> None:
@@ -100,7 +99,6 @@ class RunStatistics:
         self.residuals = [float(v) for v in np.atleast_1d(d["residuals"])]
         self.dts = [float(v) for v in np.atleast_1d(d["dts"])]
         self.rebuilds = int(d["rebuilds"])
-        self.lost = int(d["lost"])
         self.warnings = int(d["warnings"])
         self.compile_seconds = float(d.get("compile_seconds", 0.0))
 
@@ -303,9 +301,7 @@ class Simulation:
         p = self.particles
         fluid = self.state.fluid
         self.check_finite()
-        found = h.check_bounds(p, fluid, self.lost)
-        self.stats.lost = int(np.count_nonzero(self.lost))
-        self._found(found)
+        self._found(h.check_bounds(p, fluid, self.lost))
         self._found(h.check_courant(p, fluid, info.dt))
         self._found(h.check_solver(info.solve))
         for wall in self.model.moving_walls:
