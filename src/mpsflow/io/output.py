@@ -36,7 +36,6 @@ class OutputWriter:
         self.write_vtu = write_vtu
         self.name = name
         self.series = PvdSeries(self.folder, name)
-        self.count = 0
         atomic_write_text(
             self.folder / "parameters.json", json.dumps(provenance, indent=2, sort_keys=True)
         )
