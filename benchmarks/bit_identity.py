@@ -31,7 +31,7 @@ CASES = {
     "jet": ("jet", {}, None, 50),
     "dam-break": ("dam-break", {"particle_distance": L_KO / 20}, 0.1, None),
     "dam-break-stabilized-sps": ("dam-break", {"particle_distance": L_KO / 20,
-                                               "pressure_gradient": "stabilized",
+                                               "scheme": {"gradient": {"kind": "stabilized"}},
                                                "turbulence": "sps"}, 0.05, None),
     "hydrostatic": ("hydrostatic", {}, 0.2, None),
     "dam-break-lobovsky": ("dam-break-lobovsky", {}, 0.1, None),

@@ -1,16 +1,15 @@
 """Candidate MPS schemes measured against the experiments and the exact still-water state.
 
-A scheme configuration is a dict of parameter overrides (the discretisation keys of
-:class:`mpsflow.params.Parameters`), either one of :data:`SCHEMES` by name or a JSON
-object; every key a preset names is set explicitly, so the same scheme runs in every case
-whatever the case's own defaults.  Each metric is a function below; each prints one JSON
-line with the scheme, its overrides, the resolution, the physical time, the tree and the
-date, so runs are comparable::
+A scheme configuration is a ``[scheme]`` table (:mod:`mpsflow.scheme`), either one of
+:data:`SCHEMES` by name or a JSON object; each names the named scheme it starts from, so
+the same scheme runs in every case whatever the case's own.  Each metric is a function
+below; each prints one JSON line with the scheme, its overrides, the resolution, the
+physical time, the tree and the date, so runs are comparable::
 
     python benchmarks/scheme_study.py --scheme gotoh-1999 --metric still-hydrostatic
-    python benchmarks/scheme_study.py --scheme '{"pressure_gradient": "stabilized"}' \\
-        --metric dam-break --n 20
-    python benchmarks/scheme_study.py --scheme remedy --metric all --quick
+    python benchmarks/scheme_study.py --scheme '{"name": "gotoh-1999", "gradient":
+        {"kind": "stabilized"}}' --metric dam-break --n 20
+    python benchmarks/scheme_study.py --scheme stabilized-mixed --metric all --quick
 
 Metrics (the issue "One modern MPS scheme for every case"):
 
@@ -54,26 +53,24 @@ import numpy as np
 G = 9.81
 RHO = 1000.0
 
-# named schemes: every discretisation key the candidates differ in, set explicitly
-_PAPER = {"pressure_gradient": "minimum", "pressure_source": "density", "relaxation": 0.2,
-          "surface_walls_in_gradient": True, "stabilizer_radius": 1.0}
+# the candidates: [scheme] tables, each starting from a named scheme of mpsflow.scheme (so
+# the same scheme runs in every case, whatever the case's own scheme)
 SCHEMES: dict[str, dict] = {
     # Gotoh et al. (1999) / Koshizuka et al.: the library default
-    "gotoh-1999": dict(_PAPER),
-    # the still-water remedy of docs/model.md section 5 (default of the hydrostatic case)
-    "remedy": {**_PAPER, "pressure_gradient": "stabilized", "pressure_source": "mixed",
-               "relaxation": 0.05, "surface_walls_in_gradient": False},
-    # the remedy's gradient with the paper's density source
-    "stabilized-density": {**_PAPER, "pressure_gradient": "stabilized",
-                           "surface_walls_in_gradient": False},
-    # the remedy's gradient with the mixed source at the paper's relaxation
-    "stabilized-mixed-0.2": {**_PAPER, "pressure_gradient": "stabilized",
-                             "pressure_source": "mixed", "surface_walls_in_gradient": False},
+    "gotoh-1999": {"name": "gotoh-1999"},
+    # the still-water remedy of docs/model.md section 5 (the hydrostatic case's scheme)
+    "stabilized-mixed": {"name": "stabilized-mixed"},
+    # its gradient with the paper's density source
+    "stabilized-density": {"name": "gotoh-1999",
+                           "gradient": {"kind": "stabilized", "surface_walls": False}},
+    # its gradient with the mixed source at the paper's relaxation
+    "stabilized-mixed-0.2": {"name": "stabilized-mixed", "source": {"relaxation": 0.2}},
     # the paper's minimum gradient with the mixed source (Tanaka & Masunaga 2010)
-    "minimum-mixed-0.05": {**_PAPER, "pressure_source": "mixed", "relaxation": 0.05},
+    "minimum-mixed-0.05": {"name": "gotoh-1999",
+                           "source": {"kind": "mixed", "relaxation": 0.05}},
 }
 # each of them with the Fickian shifting of Lind et al. (2012), coefficient A = 2
-SCHEMES.update({f"{name}+lind": {**scheme, "shifting": "lind", "shifting_coefficient": 2.0}
+SCHEMES.update({f"{name}+lind": {**scheme, "shifting": {"kind": "lind", "coefficient": 2.0}}
                 for name, scheme in list(SCHEMES.items())})
 
 
@@ -123,7 +120,7 @@ def still_tank(scheme: dict, case_name: str, d0: float, end_time: float,
     if case_name == "dam-break":
         extra["geometry"] = {"column_width": 0.584, "column_height": 0.146}
     p = case.parameters(particle_distance=d0, end_time=end_time, output_interval=end_time,
-                        dt_max=dt_max, threads=threads, **extra, **scheme)
+                        dt_max=dt_max, threads=threads, scheme=scheme, **extra)
     if case_name == "dam-break":
         width, depth, top = 0.584, 0.146, p.geometry.tank_height
     else:
@@ -193,9 +190,9 @@ def dam_break(scheme: dict, n: int, threads: int | None = None) -> dict:
 
     case = get_case("dam-break")
     p = case.parameters(particle_distance=L_KO / n, end_time=end_time_for(2.5),
-                        output_interval=1.0, threads=threads, **scheme)
+                        output_interval=1.0, threads=threads, scheme=scheme)
     sim = Simulation(p, case.build(p))
-    front = surge.FrontRecorder(sim, link=p.re_number_density)
+    front = surge.FrontRecorder(sim, link=p.scheme.number_density.radius)
     sim.callbacks.append(front)
     t0 = time.perf_counter()
     failed = _run(sim)
@@ -232,7 +229,7 @@ def lobovsky(scheme: dict, d0: float, end_t_star: float = 5.6,
 
     case = get_case("dam-break-lobovsky")
     p = case.parameters(particle_distance=d0, end_time=lob.end_time_for(end_t_star),
-                        output_interval=0.1, threads=threads, **scheme)
+                        output_interval=0.1, threads=threads, scheme=scheme)
     sim = Simulation(p, case.build(p), None)
     t0 = time.perf_counter()
     failed = _run(sim)

@@ -41,7 +41,7 @@ def _simulation(case_name: str, solver: str, tolerance: float, **overrides) -> S
 def dam_break(solver: str, tolerance: float, n: int) -> dict:
     sim = _simulation("dam-break", solver, tolerance, particle_distance=L_KO / n,
                       end_time=end_time_for(2.5), output_interval=1.0)
-    front = surge.FrontRecorder(sim, link=sim.params.re_number_density)
+    front = surge.FrontRecorder(sim, link=sim.params.scheme.number_density.radius)
     sim.callbacks.append(front)
     t0 = time.perf_counter()
     summary = sim.run()

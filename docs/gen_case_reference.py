@@ -75,10 +75,62 @@ cfl: Courant number of the adaptive step
 mpsflow: error: my-dam-break.toml:4: not valid TOML: invalid value (column 14)
 ```
 
-Radii (`re_*`, `sps.re`) and a few lengths are in units of the particle distance `d0`;
-all other quantities are SI.  The fully resolved parameters are written to
+Radii (`scheme.*.radius`, `sps.re`) and a few lengths are in units of the particle
+distance `d0`; all other quantities are SI.  The fully resolved parameters are written to
 `parameters.json` in every output folder.
+
+## The scheme
+
+The discretisation is the `scheme` key: a named scheme, every part as it defines them,
+
+```toml
+scheme = "gotoh-1999"
+```
+
+or a `[scheme]` table whose part tables change some of the parts:
+
+```toml
+[scheme]
+name = "gotoh-1999"         # the named scheme the parts start from
+[scheme.gradient]
+kind = "stabilized"
+[scheme.source]
+kind = "mixed"
+relaxation = 0.05
+```
+
+A `[scheme]` table without `name` changes the case's own scheme (`--set
+scheme.shifting.kind=lind` keeps everything else the case chose); with a `name`, or
+`scheme = "NAME"`, it starts from that named scheme whatever the case's.  The parts:
+`number_density` (its radius), `source` (the pressure equation's source and diagonal),
+`gradient`, `laplacian`, `free_surface`, `walls`, `shifting`, `collision`; their keys are
+in the table below, and what each kind does in [model.md](model.md).  The named schemes:
+
+NAMED_SCHEMES
+
+The parameters of earlier versions that are parts of the scheme now (`pressure_gradient`,
+`relaxation`, `re_gradient`, `wall_layers`, ...) are refused with a line that names the
+key they moved to, e.g. `unknown parameter 'pressure_gradient' (it is
+'scheme.gradient.kind' now: see docs/case-files.md)`.
 """
+
+SCHEME_NOTES = {
+    "gotoh-1999": "the method of Gotoh, Sakai & Shibahara (1999), the MPS of Koshizuka & Oka "
+                  "(1996): the library default",
+    "stabilized-mixed": "the still-water remedy of model.md section 5, the `hydrostatic` "
+                        "case's scheme",
+}
+
+
+def _named_schemes() -> str:
+    from mpsflow.scheme import SCHEMES
+
+    lines = ["| name | what it is | parts it sets (over the defaults below) |", "|---|---|---|"]
+    for name, parts in SCHEMES.items():
+        flat = [f"`{part}.{k} = {v!r}`".replace("'", '"').replace("False", "false")
+                for part, keys in parts.items() for k, v in keys.items()]
+        lines.append(f"| `{name}` | {SCHEME_NOTES[name]} | {', '.join(flat) or 'none'} |")
+    return "\n".join(lines)
 
 
 def _cell(text: str) -> str:
@@ -107,7 +159,7 @@ def render() -> str:
     header = ("key", "type", "allowed", "default", "description")
     common = parameter_rows(Parameters)
     common_by_key = {r.key: r for r in common}
-    out = [INTRO, "## Parameters of every case", "",
+    out = [INTRO.replace("NAMED_SCHEMES", _named_schemes()), "## Parameters of every case", "",
            "Defaults marked *required* are set by each case (see below).", ""]
     out += _table(common, header)
     tables = [(name, f.annotation) for name, f in Parameters.model_fields.items()

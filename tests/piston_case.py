@@ -13,7 +13,7 @@ from pydantic import Field
 
 from mpsflow import cases
 from mpsflow.cases import CaseDefinition, CaseSetup, register
-from mpsflow.geometry import dummy_layers_for, fill_box, fluid_block, tank
+from mpsflow.geometry import fill_box, fluid_block, tank, wall_rows
 from mpsflow.params import Parameters
 from mpsflow.particles import DUMMY, WALL, Particles
 from mpsflow.physics.walls import MovingWall
@@ -31,12 +31,12 @@ class PistonParameters(Parameters):
 def build(p: PistonParameters) -> CaseSetup:
     d0 = p.particle_distance
     water = fluid_block([0.0, 0.0], [0.12, 0.06], d0)
-    walls = tank([-0.06, 0.0], [0.2, 0.06], d0, p.wall_layers,
-                 dummy_layers_for(p.re_number_density), open_top=True, wall_top=0.1)
+    walls = tank([-0.06, 0.0], [0.2, 0.06], d0, *wall_rows(p.scheme), open_top=True,
+                 wall_top=0.1)
     # the piston: a vertical slab of wall + dummy layers left of the water
-    layers = p.wall_layers + dummy_layers_for(p.re_number_density)
+    layers = sum(wall_rows(p.scheme))
     pts = fill_box([-layers * d0, 0.0], [0.0, 0.09], d0)
-    kind = np.where(pts[:, 0] > -p.wall_layers * d0, WALL, DUMMY)
+    kind = np.where(pts[:, 0] > -p.scheme.walls.layers * d0, WALL, DUMMY)
     piston = Particles.create(pts, kind, group=np.ones(len(pts), np.int32))
     # the fixed tank's own left wall sits behind the piston's travel
     keep = walls.pos[:, 0] < -0.06 + 1e-9

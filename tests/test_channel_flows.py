@@ -108,8 +108,8 @@ def test_cases_are_registered_and_check_lengths():
         p = case.parameters()
         setup = case.build(p)
         assert setup.period[0] == pytest.approx(p.geometry.length) and setup.period[-1] == 0.0
-        assert p.clip_negative_pressure is False
-        assert p.relaxation == 0.05 and p.solver.method == "jacobi-cg"
+        assert p.scheme.source.clip_negative is False
+        assert p.scheme.source.relaxation == 0.05 and p.solver.method == "jacobi-cg"
         with pytest.raises(ValueError, match="whole number"):
             case.build(case.parameters(geometry={"length": 10.5 * p.particle_distance}))
     p = get_case("poiseuille").parameters(dim=3)
@@ -163,7 +163,7 @@ def test_closed_channel_pressure_level(couette_startup_run):
     parts = sim.particles
     assert not parts.free_surface.any()
     rows = parts.kind != 2
-    level = p.relaxation / p.compressibility * np.mean(
+    level = p.scheme.source.relaxation / p.scheme.source.compressibility * np.mean(
         (parts.number_density[rows] - sim.model.n0) / sim.model.n0)
     assert np.mean(parts.pressure[rows]) == pytest.approx(level, rel=1e-3)
     assert level < 0.0  # the sheared lattice is slightly expanded: clipping would zero p
@@ -215,7 +215,8 @@ def test_particle_runs_match_the_lattice_row_model(case, request):
     n_across = round(L / p.particle_distance)
     dt = 0.125 * p.particle_distance**2 / NU  # the viscous limit of stable_dt
     drive = {"wall_speed": V} if case == "couette" else {"body_force": F}
-    rows = lattice_rows_startup(CHECK_TIMES, n_across, L, NU, dt, re=p.re_laplacian, **drive)
+    rows = lattice_rows_startup(CHECK_TIMES, n_across, L, NU, dt, re=p.scheme.laplacian.radius,
+                                **drive)
     scale = V if case == "couette" else poiseuille_max(L, F, NU)
     for t, expected in zip(CHECK_TIMES, rows, strict=True):
         assert np.abs(profiles[t][1] - expected).max() <= 1e-4 * scale, t
@@ -243,7 +244,8 @@ def test_couette_steady_with_sps():
                                    geometry={"initial": "linear"})
     d0 = p.particle_distance
     centres, u = profiles[0.1125]
-    middle = (centres > p.re_laplacian * d0) & (centres < L - p.re_laplacian * d0)
+    re = p.scheme.laplacian.radius
+    middle = (centres > re * d0) & (centres < L - re * d0)
     slope, intercept = np.polyfit(centres[middle], u[middle], 1)
     assert np.abs(u - (slope * centres + intercept)).max() <= 0.02 * V
     assert np.abs(u - V * centres / L).max() <= 0.02 * V
@@ -296,7 +298,8 @@ def test_couette_startup_fine():
                    "grows from round-off from t ~ 0.1 s and reaches u_max by 0.175 s")
 def test_closed_channel_stability_with_relaxation_0_2():
     # laminar channel flow has v_y = 0; allow 1 % of u_max
-    _, _, sim = channel_run("poiseuille", FINE, [0.2], relaxation=0.2)
+    _, _, sim = channel_run("poiseuille", FINE, [0.2],
+                            scheme={"source": {"relaxation": 0.2}})
     fluid = sim.particles.fluid
     u_max = poiseuille_max(L, F, NU)
     assert np.abs(sim.particles.vel[fluid, 1]).max() <= 0.01 * u_max

@@ -81,11 +81,16 @@ def message(case, overrides=()):
     ("particle_distance=abc", ["'particle_distance'", "'abc'", "valid number"]),
     ('particle_distance="0.01"', ["'particle_distance'", "valid number"]),  # strict
     ("particle_distance=-0.01", ["'particle_distance'", "-0.01", "greater than 0"]),
-    ("re_gradient=0.5", ["'re_gradient'", "0.5", "greater than 1", "in d0"]),
+    ("scheme.gradient.radius=0.5", ["'scheme.gradient.radius'", "0.5", "greater than 1",
+                                    "in d0"]),
     ("cfl=1.5", ["'cfl'", "1.5", "less than or equal to 1"]),
     ("start_time=3", ["end_time must be after start_time", "end_time = 2.0",
                       "start_time = 3"]),
-    ("wall_layers=2.5", ["'wall_layers'", "2.5", "integer"]),
+    ("scheme.walls.layers=2.5", ["'scheme.walls.layers'", "2.5", "integer"]),
+    ("wall_layers=2", ["unknown parameter 'wall_layers'", "'scheme.walls.layers' now"]),
+    ("scheme=\"paper\"", ["'scheme.name'", "'paper'", "'gotoh-1999' or 'stabilized-mixed'"]),
+    ("scheme=3", ["'scheme'", "a table [scheme] or a scheme name"]),
+    ("scheme.gradient.knd=1", ["did you mean 'scheme.gradient.kind'"]),
     ("output.vtu=yes", ["'output.vtu'", "'yes'", "boolean"]),
     ("solver.method=gmres", ["'solver.method'", "'gmres'",
                              "'amg-cg', 'cg', 'jacobi-cg', 'pyamg-cg' or 'petsc'"]),
@@ -105,7 +110,7 @@ def test_bad_override_is_one_line_naming_the_key(override, expected):
 
 
 def test_several_errors_are_counted():
-    assert "(and 1 more)" in message("hydrostatic", ["cfl=2", "beta=3"])
+    assert "(and 1 more)" in message("hydrostatic", ["cfl=2", "scheme.free_surface.beta=3"])
 
 
 def test_unknown_case_lists_the_built_in_ones():

@@ -14,7 +14,8 @@ from hypothesis import strategies as st
 from mpsflow.cli import main
 from mpsflow.config import resolve_parameters, to_toml
 
-KEYS = ["particle_distance", "end_time", "cfl", "dt", "beta", "re_gradient", "gravity",
+KEYS = ["particle_distance", "end_time", "cfl", "dt", "beta", "re_gradient", "gravity", "scheme",
+        "gradient", "kind", "name", "gotoh-1999",
         "turbulence", "sps", "solver", "output", "probes", "geometry", "dim", "case",
         "viscosity", "health", "unknown_key", "sps.cs", "ünïcødé", ""]
 

@@ -60,18 +60,20 @@ def test_health_check_stops_run_with_message_and_checkpoint(tmp_path, capsys, se
     assert_resumable_healthy_checkpoint(out, line)
 
 
-# The 1999 gradient without its close-pair repulsion (pressure_gradient = "paper",
+# The 1999 gradient without its close-pair repulsion (scheme.gradient.kind = "paper",
 # collision off) is unstable in the dam break: at this resolution the fastest fluid
 # particle goes from 3 m/s at step 43 to 14 m/s at step 48 and 57 m/s at step 62,
 # against sqrt(2 g H) = 4.5 m/s for the 1.02 m high domain box.
-RUNAWAY = {"particle_distance": D0, "end_time": 0.3, "pressure_gradient": "paper",
-           "collision": False}
+RUNAWAY = {"particle_distance": D0, "end_time": 0.3,
+           "scheme": {"gradient": {"kind": "paper"}, "collision": {"kind": "none"}}}
+RUNAWAY_SET = {"particle_distance": D0, "end_time": 0.3, "scheme.gradient.kind": "paper",
+               "scheme.collision.kind": "none"}
 
 
 def test_runaway_stops_within_a_few_steps_with_one_line(tmp_path, capsys):
     out = tmp_path / "run"
     args = ["run", "dam-break", "--quiet", "--out", str(out)]
-    for key, value in RUNAWAY.items():
+    for key, value in RUNAWAY_SET.items():
         args += ["--set", f"{key}={json.dumps(value)}"]
     assert main(args) == 3
     line = stop_line(capsys.readouterr().err)

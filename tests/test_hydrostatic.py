@@ -30,8 +30,7 @@ def test_paper_choices_do_not_keep_still_water_still():
     # the paper's choices (number-density source, minimum-pressure gradient over the
     # whole kernel, all walls in the gradient) at the same step: the pressure is right
     # on average but the tank does not stay still (measured 0.3 m/s within 1 s)
-    r = run_tank(end_time=1.0, pressure_source="density", relaxation=0.2,
-                 pressure_gradient="minimum", surface_walls_in_gradient=True)
+    r = run_tank(end_time=1.0, scheme="gotoh-1999")
     print(f"\npaper's choices: pressure L2 error {100 * r['l2']:.2f} %, max speed "
           f"{r['vmax']:.4f} m/s")
     assert r["l2"] < 0.1

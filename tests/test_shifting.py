@@ -88,21 +88,22 @@ def test_free_surface_particles_shift_along_the_surface(rng, dim):
 def test_shifting_is_off_by_default_and_built_when_chosen():
     case = get_case("dam-break")
     p = case.parameters()
-    assert p.shifting == "none"
+    assert p.scheme.shifting.kind == "none"
     assert build_model(p, case.build(case.parameters(particle_distance=0.073))).shifting \
         == NoShifting()
-    q = case.parameters(particle_distance=0.0146, shifting="lind", shifting_coefficient=3.0)
+    q = case.parameters(particle_distance=0.0146,
+                        scheme={"shifting": {"kind": "lind", "coefficient": 3.0}})
     model = build_model(q, case.build(q))
     assert isinstance(model.shifting, LindShifting)
     assert model.shifting.coefficient == 3.0
     assert model.shifting.limit == pytest.approx(0.2 * q.particle_distance)
-    assert model.shifting.re == pytest.approx(q.re_gradient * q.particle_distance)
+    assert model.shifting.re == pytest.approx(q.scheme.gradient.radius * q.particle_distance)
 
 
 def test_a_dam_break_runs_with_shifting():
     case = get_case("dam-break")
     p = case.parameters(particle_distance=0.146 / 10, end_time=0.05, output_interval=1.0,
-                        shifting="lind")
+                        scheme={"shifting": {"kind": "lind"}})
     sim = Simulation(p, case.build(p))
     sim.run()
     part = sim.particles

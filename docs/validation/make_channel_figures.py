@@ -64,7 +64,7 @@ def errors(case: str, p, prof, t) -> str:
         return f"L/2 {err[0]:+.2f}  L/4 {err[1]:+.2f}  largest over the rows {rows:.2f}"
     force = p.gravity[0]
     got = profile_at(centres, u, L / 2)[0]
-    width = L + 2 * lattice_wall_offset(p.re_laplacian) * p.particle_distance
+    width = L + 2 * lattice_wall_offset(p.scheme.laplacian.radius) * p.particle_distance
     nominal = poiseuille_startup(L / 2, t, L, force, nu)[0]
     offset = poiseuille_startup(width / 2, t, width, force, nu)[0]
     return (f"{got / poiseuille_max(L, force, nu):.4f} series "
@@ -98,7 +98,7 @@ def main() -> None:
     start = time.perf_counter()
     p, prof = run("poiseuille", args.across, times)
     L, force, nu = p.geometry.height, p.gravity[0], p.viscosity
-    offset = lattice_wall_offset(p.re_laplacian)
+    offset = lattice_wall_offset(p.scheme.laplacian.radius)
     u_max = poiseuille_max(L, force, nu)
     width = L + 2 * offset * p.particle_distance
     print(f"poiseuille L/{args.across} ({time.perf_counter() - start:.0f} s): "

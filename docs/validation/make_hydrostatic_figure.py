@@ -18,8 +18,7 @@ import numpy as np  # noqa: E402
 
 from mpsflow.analysis.still_water import G, run_tank  # noqa: E402
 
-PAPER = {"pressure_source": "density", "relaxation": 0.2, "pressure_gradient": "minimum",
-         "surface_walls_in_gradient": True}
+PAPER = {"scheme": "gotoh-1999"}
 
 
 def row_profile(r):

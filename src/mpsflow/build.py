@@ -94,28 +94,33 @@ def build_model(p: Parameters, setup: CaseSetup) -> Model:
     on the initial lattice (eqs. 7-8, 6)."""
     d0 = p.particle_distance
     dim = p.dim
-    n0, _ = lattice_reference(dim, p.re_number_density * d0, d0)
-    n0_g, _ = lattice_reference(dim, p.re_gradient * d0, d0)
-    n0_l, lam = lattice_reference(dim, p.re_laplacian * d0, d0)
+    sc = p.scheme
+    re_n, re_g, re_l = (r * d0 for r in sc.radii)
+    n0, _ = lattice_reference(dim, re_n, d0)
+    n0_g, _ = lattice_reference(dim, re_g, d0)
+    n0_l, lam = lattice_reference(dim, re_l, d0)
     n0_sps, _ = lattice_reference(dim, p.sps.re * d0, d0)
     period = np.zeros(dim) if setup.period is None else np.asarray(setup.period, float)
     lower = np.zeros(dim) if setup.lower is None else np.asarray(setup.lower, float)
     return Model(
         dim=dim, d0=d0, density=p.density, viscosity=p.viscosity,
         gravity=np.asarray(p.gravity, dtype=float),
-        re_number_density=p.re_number_density * d0, re_gradient=p.re_gradient * d0,
-        re_laplacian=p.re_laplacian * d0, n0=n0, n0_gradient=n0_g, n0_laplacian=n0_l,
-        lambda0=lam, beta=p.beta, relaxation=p.relaxation, compressibility=p.compressibility,
-        mixed_source=p.pressure_source == "mixed",
-        clip_negative_pressure=p.clip_negative_pressure,
-        collision_distance=p.collision_distance * d0 if p.collision else None,
-        restitution=p.restitution, closure=make_closure(p), n0_sps=n0_sps, period=period,
+        re_number_density=re_n, re_gradient=re_g, re_laplacian=re_l, n0=n0,
+        n0_gradient=n0_g, n0_laplacian=n0_l, lambda0=lam, beta=sc.free_surface.beta,
+        relaxation=sc.source.relaxation, compressibility=sc.source.compressibility,
+        mixed_source=sc.source.kind == "mixed",
+        clip_negative_pressure=sc.source.clip_negative,
+        collision_distance=(sc.collision.distance * d0
+                            if sc.collision.kind == "pairwise" else None),
+        restitution=sc.collision.restitution, closure=make_closure(p), n0_sps=n0_sps,
+        period=period,
         lower=lower, moving_walls=tuple(setup.moving_walls),
         velocity_zones=tuple(setup.velocity_zones),
-        pressure_gradient=make_pressure_gradient(p.pressure_gradient, p.stabilizer_radius * d0),
-        surface_walls_in_gradient=p.surface_walls_in_gradient,
-        shifting=make_shifting(p.shifting, p.shifting_coefficient, d0, p.re_gradient * d0,
-                               n0_g, p.re_laplacian * d0),
+        pressure_gradient=make_pressure_gradient(sc.gradient.kind,
+                                                 sc.gradient.stabilizer_radius * d0),
+        surface_walls_in_gradient=sc.gradient.surface_walls,
+        shifting=make_shifting(sc.shifting.kind, sc.shifting.coefficient, d0, re_g, n0_g,
+                               re_l),
     )
 
 

@@ -29,8 +29,10 @@ from typing import Any
 from pydantic import BaseModel, ValidationError
 
 from .cases import CaseDefinition, CaseSetup, all_cases, get_case
-from .params import ParameterError, Parameters, deep_merge, parse_value, set_dotted
+from .params import ParameterError, Parameters
 from .schema import field_description, plain_value, section_field, to_toml
+from .scheme import MOVED
+from .trees import deep_merge, parse_value, set_dotted
 
 __all__ = [
     "CaseBuildError",
@@ -221,7 +223,9 @@ def describe(err: ValidationError, model: type[BaseModel], tree: Mapping,
     owner, name = section_field(model, loc)
     if kind == "extra_forbidden":
         text = f"unknown parameter '{key}'"
-        if owner is not None:
+        if key in MOVED:
+            text += f" (it is '{MOVED[key]}' now: see docs/case-files.md)"
+        elif owner is not None:
             close = difflib.get_close_matches(str(loc[-1]), list(owner.model_fields), n=1)
             if close:
                 text += f" (did you mean '{_key(loc[:-1] + (close[0],))}'?)"
@@ -231,7 +235,8 @@ def describe(err: ValidationError, model: type[BaseModel], tree: Mapping,
         got = mentioned_values(msg, deep_merge(_defaults(model), dict(tree)))
         text = f"invalid parameters: {msg}" + (f" (got {got})" if got else "")
     elif kind in _TABLE_ERRORS:
-        text = f"invalid value for '{key}': {_short(first.get('input'))} (expected a table [{key}])"
+        table = f"a table [{key}]" + (" or a scheme name" if key == "scheme" else "")
+        text = f"invalid value for '{key}': {_short(first.get('input'))} (expected {table})"
     else:
         text = f"invalid value for '{key}': {_short(first.get('input'))} ({msg})"
         description = field_description(owner, name) if owner and name else None

@@ -29,7 +29,14 @@ def support_layers(p) -> int:
     wall row has a full number density, and the fluid row next to a wall has every
     neighbour within the largest radius (``p.cutoff``)."""
     full_support = int(np.floor(p.cutoff / p.particle_distance + 1e-9))
-    return max(p.wall_layers + dummy_layers_for(p.re_number_density), full_support)
+    return max(sum(wall_rows(p.scheme)), full_support)
+
+
+def wall_rows(scheme) -> tuple[int, int]:
+    """``(wall layers, dummy layers)`` of a :class:`~mpsflow.scheme.Scheme`: the walls
+    part's solved rows, and the dummies behind them that give the last a full number
+    density."""
+    return scheme.walls.layers, dummy_layers_for(scheme.number_density.radius)
 
 
 def _cells(lo, hi, d0):

@@ -12,20 +12,13 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from .errors import ParameterError
-from .physics.pressure_gradient import GRADIENTS
-from .physics.shifting import SHIFTINGS
+from .errors import ParameterError as ParameterError  # re-exported
+from .scheme import Scheme
 from .solvers.linear import METHODS
+from .trees import deep_merge
 
 # the pressure-solver strategies of mpsflow.solvers.linear, by name
 SolverMethod = Literal[METHODS]
-
-
-# the allowed values of pressure_gradient: the models physics/pressure_gradient.py offers
-GradientKind = Literal[tuple(GRADIENTS)]
-
-# the allowed values of shifting: the models physics/shifting.py offers
-ShiftingKind = Literal[tuple(SHIFTINGS)]
 
 
 class Section(BaseModel):
@@ -142,41 +135,9 @@ class Parameters(Section):
     dt: float | None = Field(None, gt=0.0, description="fixed time step (s); default: adaptive")
     cfl: float = Field(0.2, gt=0.0, le=1.0, description="Courant number of the adaptive step")
     dt_max: float | None = Field(None, gt=0.0, description="upper bound of the adaptive step")
-    re_number_density: float = Field(2.1, gt=1.0, le=6.0, description="radius of n_i, in d0")
-    re_gradient: float = Field(2.1, gt=1.0, le=6.0, description="radius of the gradient, in d0")
-    re_laplacian: float = Field(3.1, gt=1.0, le=6.0, description="radius of the Laplacian, in d0")
-    beta: float = Field(0.97, gt=0.0, lt=1.0, description="free surface if n* < beta n0")
-    pressure_source: Literal["density", "mixed"] = Field(
-        "density",
-        description="PPE source: number density, or mixed (div u* + weak density term)",
+    scheme: Scheme = Field(
+        default_factory=Scheme, description="the discretisation: a named scheme and its parts"
     )
-    relaxation: float = Field(
-        0.2, gt=0.0, le=1.0,
-        description="weight gamma of the number-density source",
-    )
-    compressibility: float = Field(
-        0.45e-9, ge=0.0, description="compressibility alpha on the PPE diagonal (1/Pa)"
-    )
-    pressure_gradient: GradientKind = Field(
-        "minimum", description="p_j - p_hat_i, p_j - p_i (eq. 3), or corrected + close pairs"
-    )
-    stabilizer_radius: float = Field(
-        1.0, gt=0.0, le=6.0, description="stabilized: p_hat term on pairs closer, in d0"
-    )
-    surface_walls_in_gradient: bool = Field(
-        True, description="walls on the free surface enter the pressure gradient"
-    )
-    shifting: ShiftingKind = Field(
-        "none", description="particle shifting: none, or lind (Lind et al. 2012)"
-    )
-    shifting_coefficient: float = Field(
-        2.0, gt=0.0, le=10.0, description="lind: coefficient A of D = A d0 |u| dt"
-    )
-    clip_negative_pressure: bool = Field(True, description="set negative pressures to zero")
-    collision: bool = Field(True, description="collision correction of close pairs")
-    collision_distance: float = Field(0.5, gt=0.0, lt=1.0, description="in d0")
-    restitution: float = Field(0.2, ge=0.0, le=1.0, description="collision restitution")
-    wall_layers: int = Field(2, ge=1, le=4, description="wall layers solved for pressure")
     skin: float = Field(0.4, ge=0.0, le=2.0, description="neighbour-list skin, in d0")
     turbulence: Literal["none", "sps"] = Field("none", description="SPS closure on or off")
     sps: SPSParameters = Field(default_factory=SPSParameters)
@@ -185,6 +146,17 @@ class Parameters(Section):
     health: HealthParameters = Field(default_factory=HealthParameters)
     probes: list[ProbeSpec] = Field(default_factory=list, description="probes and gauges")
     threads: int | None = Field(None, ge=1, description="numba threads (default: all cores)")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _case_scheme(cls, data: Any) -> Any:
+        """A ``[scheme]`` table without a ``name`` changes the case's own scheme; with a
+        name (or ``scheme = "NAME"``) it starts from that named scheme."""
+        if isinstance(data, dict) and isinstance(data.get("scheme"), dict) \
+                and "name" not in data["scheme"]:
+            own = cls.model_fields["scheme"].get_default(call_default_factory=True)
+            data = {**data, "scheme": deep_merge(own.model_dump(), data["scheme"])}
+        return data
 
     @model_validator(mode="after")
     def _consistent(self) -> Parameters:
@@ -201,7 +173,7 @@ class Parameters(Section):
     @property
     def cutoff(self) -> float:
         """Largest interaction radius in metres."""
-        radii = [self.re_number_density, self.re_gradient, self.re_laplacian]
+        radii = list(self.scheme.radii)
         if self.turbulence == "sps":
             radii.append(self.sps.re)
         return max(radii) * self.particle_distance
@@ -227,38 +199,3 @@ def describe_validation_error(err: ValidationError) -> str:
     if first["loc"]:
         return f"invalid value for '{key}': {value!r} ({msg.lower()})"
     return f"invalid parameters: {msg}"
-
-
-def set_dotted(tree: dict, key: str, value: Any) -> None:
-    """``set_dotted(d, "sps.cs", 0.1)`` sets ``d["sps"]["cs"]``."""
-    parts = key.split(".")
-    node = tree
-    for p in parts[:-1]:
-        nxt = node.get(p)
-        if nxt is None:
-            nxt = node[p] = {}
-        elif not isinstance(nxt, dict):
-            raise ParameterError(f"invalid parameter '{key}': '{p}' is not a section")
-        node = nxt
-    node[parts[-1]] = value
-
-
-def deep_merge(base: dict, extra: dict) -> dict:
-    out = dict(base)
-    for k, v in extra.items():
-        if isinstance(v, dict) and isinstance(out.get(k), dict):
-            out[k] = deep_merge(out[k], v)
-        else:
-            out[k] = v
-    return out
-
-
-def parse_value(text: str) -> Any:
-    """A ``--set`` value: TOML literal syntax (numbers, booleans, arrays, quoted strings);
-    anything else is a bare string."""
-    import tomllib
-
-    try:
-        return tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
-        return text

@@ -128,19 +128,28 @@ def _default_text(field: FieldInfo) -> str:
     return "not set" if value is None else toml_value(value)
 
 
-def parameter_rows(model: type[BaseModel], prefix: str = "") -> list[ParameterRow]:
-    """Every key of ``model`` (tables after the keys, recursively), in schema order."""
+def parameter_rows(model: type[BaseModel], prefix: str = "",
+                   defaults: BaseModel | None = None) -> list[ParameterRow]:
+    """Every key of ``model`` (tables after the keys, recursively), in schema order.
+
+    A table's defaults are those of the value its field defaults to (a case's own
+    ``scheme``, say), else those of its model; ``defaults`` is that value for ``model``."""
     rows, tables = [], []
     for name, field in model.model_fields.items():
         sub = _model_class(field.annotation)
+        given = getattr(defaults, name) if defaults is not None else None
         if sub is not None:
-            tables.append((name, sub))
+            if given is None and not field.is_required():
+                given = field.get_default(call_default_factory=True)
+            tables.append((name, sub, given if isinstance(given, BaseModel) else None))
             continue
+        default = _default_text(field) if defaults is None else (
+            "not set" if given is None else toml_value(plain_value(given)))
         rows.append(ParameterRow(f"{prefix}{name}", _type_name(field.annotation),
-                                 _allowed(field, name), _default_text(field),
+                                 _allowed(field, name), default,
                                  field_description(model, name) or ""))
-    for name, sub in tables:
-        rows.extend(parameter_rows(sub, f"{prefix}{name}."))
+    for name, sub, given in tables:
+        rows.extend(parameter_rows(sub, f"{prefix}{name}.", given))
     return rows
 
 

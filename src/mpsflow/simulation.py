@@ -202,6 +202,7 @@ class Simulation:
         return {
             "mpsflow_version": __version__,
             "case": self.schedule.case,
+            "scheme": self.params.scheme.model_dump(mode="json"),
             "steps": s.steps,
             "time": self.time,
             "wall_seconds": s.wall_seconds,

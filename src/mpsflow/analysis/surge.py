@@ -125,7 +125,7 @@ def run_front(n_column: int, T_end: float = 2.5, **overrides) -> tuple[np.ndarra
     p = case.parameters(particle_distance=L_KO / n_column, end_time=end_time_for(T_end),
                         output_interval=1.0, **overrides)
     sim = Simulation(p, case.build(p))
-    front = FrontRecorder(sim, link=p.re_number_density)
+    front = FrontRecorder(sim, link=p.scheme.number_density.radius)
     sim.callbacks.append(front)
     sim.run()
     return scaled(front.t, front.x, L_KO)

@@ -29,6 +29,7 @@ from ..geometry import cells_along, fill_box, fluid_block, support_layers
 from ..params import Parameters, Section, SolverMethod, SolverParameters
 from ..particles import DUMMY, NO_GROUP, WALL, Particles
 from ..physics.walls import MovingWall
+from ..scheme import Scheme
 from .base import CaseDefinition, CaseSetup, register
 
 MOVING_WALL_GROUP = 1
@@ -59,8 +60,8 @@ def channel_particles(p: Parameters, height: float, lateral, upper_group: int) -
     hi = np.array([*lateral, height], dtype=float)
     water = fluid_block(lo, hi, d0)
     layers = support_layers(p)
-    lower = wall_slab(lateral, 0.0, -1, layers, p.wall_layers, d0, NO_GROUP)
-    upper = wall_slab(lateral, height, +1, layers, p.wall_layers, d0, upper_group)
+    lower = wall_slab(lateral, 0.0, -1, layers, p.scheme.walls.layers, d0, NO_GROUP)
+    upper = wall_slab(lateral, height, +1, layers, p.scheme.walls.layers, d0, upper_group)
     return Particles.concatenate([water, lower, upper])
 
 
@@ -97,10 +98,14 @@ class ChannelParameters(Parameters):
     particle_distance: float = Field(1.0e-3 / 25, gt=0.0, description="spacing d0 (m): L/25")
     end_time: float = Field(1.0, gt=0.0, description="end time (s): about L^2/nu, steady")
     output_interval: float = Field(0.0225, gt=0.0, description="time between outputs (s)")
-    clip_negative_pressure: bool = Field(
-        False, description="off: the closed channel's pressure level may be negative")
-    relaxation: float = Field(0.05, gt=0.0, le=1.0, description="relaxation of the PPE "
-                              "source: 0.2 lets the sheared lattice go unstable at L/40")
+    # the closed channel's exceptions to the paper's scheme: its pressure level may be
+    # negative (not clipped), and relaxation 0.05 (0.2 lets the sheared lattice go
+    # unstable at L/40)
+    scheme: Scheme = Field(
+        default_factory=lambda: Scheme.named(
+            "gotoh-1999", source={"relaxation": 0.05, "clip_negative": False}),
+        description="the discretisation: a named scheme and its parts",
+    )
     solver: ChannelSolver = Field(default_factory=ChannelSolver)
 
 

@@ -14,7 +14,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
-from ..geometry import dummy_layers_for, fluid_block, tank
+from ..geometry import fluid_block, tank, wall_rows
 from ..params import Parameters, Section
 from ..particles import Particles
 from .base import CaseDefinition, CaseSetup, register
@@ -64,8 +64,7 @@ def build(p: DamBreakParameters) -> CaseSetup:
         tank_hi = [g.tank_width, g.tank_length, g.column_height]
         lo = [0.0, 0.0, 0.0]
     water = fluid_block(lo, col_hi, d0)
-    walls = tank(lo, tank_hi, d0, p.wall_layers, dummy_layers_for(p.re_number_density),
-                 open_top=True, wall_top=g.tank_height)
+    walls = tank(lo, tank_hi, d0, *wall_rows(p.scheme), open_top=True, wall_top=g.tank_height)
     margin = 10 * d0
     bounds_lo = np.array(lo) - margin
     bounds_hi = np.array(tank_hi, dtype=float) + margin

@@ -1,22 +1,24 @@
 """Still water in a tank under gravity: the pressure must become ``rho g (H - y)``.
 
-The side walls rise three particle distances above the water.  Defaults: the
-still-water remedy of :mod:`mpsflow.physics.free_surface` and ``dt_max = 1 ms``.  With
-the adaptive limit ``cfl sqrt(d0/g)`` alone (6.4 ms at ``d0 = 1 cm``), or with the
+The side walls rise three particle distances above the water.  The case's discretisation
+is an exception to the library default: the named scheme ``stabilized-mixed`` (the
+still-water remedy of docs/model.md section 5) and ``dt_max = 1 ms``, because with the
+paper's scheme still water does not stay still (the minimum-pressure repulsion,
+preloaded by the hydrostatic pressure, buckles the lattice: docs/model.md section 4).
+With the adaptive limit ``cfl sqrt(d0/g)`` alone (6.4 ms at ``d0 = 1 cm``), or with the
 textbook relaxation 0.2, a slow mode of the first fluid rows sliding over the floor
-grows (docs/validation/hydrostatic.md).  The paper's method: ``--set
-pressure_source='"density"' relaxation=0.2 pressure_gradient='"minimum"'
-surface_walls_in_gradient=true``.
+grows (docs/validation/hydrostatic.md).  The paper's scheme: ``--set
+scheme='"gotoh-1999"'``.
 """
 
 from __future__ import annotations
 
 from pydantic import Field
 
-from ..geometry import dummy_layers_for, fluid_block, tank
-from ..params import Section
+from ..geometry import fluid_block, tank, wall_rows
+from ..params import Parameters, Section
 from ..particles import Particles
-from ..physics.free_surface import StillWaterParameters
+from ..scheme import Scheme
 from .base import CaseDefinition, CaseSetup, register
 
 
@@ -26,8 +28,12 @@ class HydrostaticGeometry(Section):
     length: float = Field(0.1, gt=0.0, description="tank length in z (m), 3D only")
 
 
-class HydrostaticParameters(StillWaterParameters):
+class HydrostaticParameters(Parameters):
     case: str = "hydrostatic"
+    scheme: Scheme = Field(
+        default_factory=lambda: Scheme.named("stabilized-mixed"),
+        description="the discretisation: a named scheme and its parts",
+    )
     particle_distance: float = Field(0.01, gt=0.0, description="initial particle spacing d0 (m)")
     dt_max: float | None = Field(1e-3, gt=0.0, description="upper bound of the adaptive step")
     end_time: float = Field(2.0, gt=0.0, description="physical time at the end (s)")
@@ -44,8 +50,7 @@ def build(p: HydrostaticParameters) -> CaseSetup:
         lo, hi = [0.0, 0.0, 0.0], [g.width, g.length, g.depth]
     water = fluid_block(lo, hi, d0)
     hi_wall = list(hi)
-    walls = tank(lo, hi_wall, d0, p.wall_layers, dummy_layers_for(p.re_number_density),
-                 open_top=True, wall_top=hi[-1] + 3 * d0)
+    walls = tank(lo, hi_wall, d0, *wall_rows(p.scheme), open_top=True, wall_top=hi[-1] + 3 * d0)
     return CaseSetup(Particles.concatenate([water, walls]), notes={"depth": g.depth})
 
 

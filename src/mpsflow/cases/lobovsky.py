@@ -18,7 +18,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
-from ..geometry import dummy_layers_for, fluid_block, tank
+from ..geometry import fluid_block, tank, wall_rows
 from ..params import Parameters, ProbeSpec, Section
 from ..particles import Particles
 from .base import CaseDefinition, CaseSetup, Comparison, register
@@ -95,8 +95,8 @@ def build(p: LobovskyParameters) -> CaseSetup:
             f"particle_distance = {d0} m so that the downstream wall lies where the "
             f"sensors are (e.g. {g.tank_length / (n + 1):.6g} or {g.tank_length / n:.6g} m)")
     water = fluid_block([0.0, 0.0], [g.column_length, g.column_height], d0)
-    walls = tank([0.0, 0.0], [g.tank_length, g.column_height], d0, p.wall_layers,
-                 dummy_layers_for(p.re_number_density), open_top=True, wall_top=g.tank_height)
+    walls = tank([0.0, 0.0], [g.tank_length, g.column_height], d0, *wall_rows(p.scheme),
+                 open_top=True, wall_top=g.tank_height)
     margin = 10 * d0
     lo = np.array([-margin, -margin])
     hi = np.array([g.tank_length + margin, 2 * g.tank_height])

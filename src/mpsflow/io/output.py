@@ -41,7 +41,13 @@ class OutputWriter:
         )
 
     def _field(self, field: dict) -> dict:
-        return {**field, "mpsflow_version": self.provenance["mpsflow_version"]}
+        """The field data of a file: its own, and the provenance of the run (the version,
+        the scheme's name, and the resolved parameters as JSON, the scheme's parts in full)."""
+        parameters = self.provenance["parameters"]
+        scheme = parameters.get("scheme", {}) if isinstance(parameters, dict) else {}
+        return {**field, "mpsflow_version": self.provenance["mpsflow_version"],
+                "scheme": str(scheme.get("name", "")),
+                "parameters": json.dumps(parameters, sort_keys=True)}
 
     def write(self, pos: np.ndarray, arrays: dict[str, np.ndarray], field: dict,
               index: int) -> None:

@@ -588,7 +588,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from ..params import parse_value
+    from ..trees import parse_value
     from . import kernel_cache
 
     kernel_cache.ensure()  # before the worker processes load or compile kernels

@@ -131,7 +131,7 @@ def build(p: JetParameters) -> CaseSetup:
     group = np.full(walls.shape, NO_GROUP)
     group[piston] = PISTON_GROUP
     group[far] = FAR_WALL_GROUP
-    kind = np.where(layer[walls] <= p.wall_layers, WALL, DUMMY)
+    kind = np.where(layer[walls] <= p.scheme.walls.layers, WALL, DUMMY)
     parts.append(Particles.create(centres(walls), kind, group=group[walls]))
     particles = Particles.concatenate(parts)
 

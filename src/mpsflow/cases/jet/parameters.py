@@ -12,6 +12,7 @@ from pydantic import Field, model_validator
 
 from ...params import Parameters, Section
 from ...physics.walls import ramp_integral, smooth_ramp
+from ...scheme import Scheme
 
 PISTON_GROUP = 1
 FAR_WALL_GROUP = 2
@@ -85,16 +86,14 @@ class JetParameters(Parameters):
         0.005, gt=0.0, description="upper bound of the adaptive step (s): Courant 0.1 at U0"
     )
     turbulence: Literal["none", "sps"] = Field("sps", description="SPS closure on or off")
-    pressure_source: Literal["density", "mixed"] = Field(
-        "mixed", description="PPE source: div u* plus a weak density term (closed tank)"
-    )
-    relaxation: float = Field(
-        0.01, gt=0.0, le=1.0, description="weight gamma of the number-density source"
-    )
-    clip_negative_pressure: bool = Field(False, description="keep negative pressures")
-    beta: float = Field(
-        0.05, gt=0.0, lt=1.0,
-        description="free surface if n* < beta n0: none in the closed tank but isolated particles",
+    # the closed tank's exceptions to the paper's scheme (mpsflow.cases.jet.case): the mixed
+    # source with relaxation 0.01 (the density source alone lets velocity noise grow),
+    # negative pressures kept, and free surface only at isolated particles (beta 0.05)
+    scheme: Scheme = Field(
+        default_factory=lambda: Scheme.named(
+            "gotoh-1999", source={"kind": "mixed", "relaxation": 0.01, "clip_negative": False},
+            free_surface={"beta": 0.05}),
+        description="the discretisation: a named scheme and its parts",
     )
     jet: JetSection = Field(default_factory=JetSection)
 

@@ -1,0 +1,207 @@
+"""The discretisation of a run as parts: the ``[scheme]`` table of a case.
+
+A scheme is a named set of choices (:data:`SCHEMES`), one table per part::
+
+    scheme = "gotoh-1999"              # a named scheme, every part as it defines
+
+    [scheme]                           # or: a named scheme with some parts changed
+    name = "gotoh-1999"
+    [scheme.gradient]
+    kind = "stabilized"
+    [scheme.source]
+    kind = "mixed"
+    relaxation = 0.05
+
+The parts: the number density (its radius), the pressure source of the Poisson equation,
+the pressure gradient, the Laplacian, the free-surface detection, the walls, particle
+shifting and the collision correction.  What each kind means is in :mod:`mpsflow.physics`
+(the models) and ``docs/model.md``; :mod:`mpsflow.build` turns the parts into the frozen
+model of the step (radii into metres, the ``n0`` of each radius), once.  Radii are in
+units of the particle distance ``d0``.
+
+``name`` says which named scheme the parts start from; the parts written out with a run
+(``parameters.json``, checkpoints) are the resolved ones, every key of every part.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from .physics.pressure_gradient import GRADIENTS
+from .physics.shifting import SHIFTINGS
+from .trees import deep_merge
+
+# the allowed values of scheme.gradient.kind: the models physics/pressure_gradient.py offers
+GradientKind = Literal[tuple(GRADIENTS)]
+
+# the allowed values of scheme.shifting.kind: the models physics/shifting.py offers
+ShiftingKind = Literal[tuple(SHIFTINGS)]
+
+SourceKind = Literal["density", "mixed"]
+
+
+class Part(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+
+class NumberDensityPart(Part):
+    """The particle number density ``n_i`` (eq. 6) of the source and the free surface."""
+
+    radius: float = Field(2.1, gt=1.0, le=6.0, description="radius of n_i, in d0")
+
+
+class SourcePart(Part):
+    """The source of the pressure Poisson equation (MODEL.md eq. 9) and its diagonal."""
+
+    kind: SourceKind = Field(
+        "density",
+        description="number density (density), or mixed (div u* + weak density term)",
+    )
+    relaxation: float = Field(
+        0.2, gt=0.0, le=1.0, description="weight gamma of the number-density source"
+    )
+    compressibility: float = Field(
+        0.45e-9, ge=0.0, description="compressibility alpha on the PPE diagonal (1/Pa)"
+    )
+    clip_negative: bool = Field(True, description="set negative pressures to zero")
+
+
+class GradientPart(Part):
+    """The pressure gradient of the correction (eq. 3 and its variants)."""
+
+    kind: GradientKind = Field(
+        "minimum", description="p_j - p_hat_i, p_j - p_i (eq. 3), or corrected + close pairs"
+    )
+    radius: float = Field(2.1, gt=1.0, le=6.0, description="radius of the gradient, in d0")
+    stabilizer_radius: float = Field(
+        1.0, gt=0.0, le=6.0, description="stabilized: p_hat term on pairs closer, in d0"
+    )
+    surface_walls: bool = Field(
+        True, description="walls on the free surface enter the pressure gradient"
+    )
+
+
+class LaplacianPart(Part):
+    """The Laplacian of the viscous term and of the pressure equation (eq. 5)."""
+
+    radius: float = Field(3.1, gt=1.0, le=6.0, description="radius of the Laplacian, in d0")
+
+
+class FreeSurfacePart(Part):
+    """Which particles carry the free-surface condition ``p = 0``."""
+
+    kind: Literal["number-density"] = Field(
+        "number-density", description="number-density: free surface if n* < beta n0"
+    )
+    beta: float = Field(0.97, gt=0.0, lt=1.0, description="free surface if n* < beta n0")
+
+
+class WallsPart(Part):
+    """The wall particles: rows solved for pressure, the rest are dummies."""
+
+    layers: int = Field(2, ge=1, le=4, description="wall layers solved for pressure")
+
+
+class ShiftingPart(Part):
+    """Particle shifting after the correction (``physics/shifting.py``)."""
+
+    kind: ShiftingKind = Field(
+        "none", description="particle shifting: none, or lind (Lind et al. 2012)"
+    )
+    coefficient: float = Field(
+        2.0, gt=0.0, le=10.0, description="lind: coefficient A of D = A d0 |u| dt"
+    )
+
+
+class CollisionPart(Part):
+    """The collision correction of close fluid pairs (MODEL.md section 2)."""
+
+    kind: Literal["pairwise", "none"] = Field(
+        "pairwise", description="pairwise: close pairs collide inelastically; none: off"
+    )
+    distance: float = Field(0.5, gt=0.0, lt=1.0, description="pairs closer collide, in d0")
+    restitution: float = Field(0.2, ge=0.0, le=1.0, description="collision restitution")
+
+
+# The named schemes: the parts each sets, over the parts' own defaults (which are the
+# 1999 method).  A new named scheme is one entry here; docs/model.md says what each is.
+SCHEMES: dict[str, dict[str, dict[str, Any]]] = {
+    # Gotoh, Sakai & Shibahara (1999), the MPS of Koshizuka & Oka (1996): number-density
+    # source, minimum-pressure gradient, collisions
+    "gotoh-1999": {},
+    # the still-water remedy of docs/model.md section 5 (the hydrostatic case's): the
+    # corrected gradient of p_j - p_i plus the minimum-pressure repulsion on pairs closer
+    # than d0, walls above the water left out of its differences, and the mixed source
+    # of Tanaka & Masunaga (2010) with relaxation 0.05.  In the dam break the mixed
+    # source lets particles through the floor at d0 = L/40
+    "stabilized-mixed": {
+        "gradient": {"kind": "stabilized", "surface_walls": False},
+        "source": {"kind": "mixed", "relaxation": 0.05},
+    },
+}
+
+DEFAULT_SCHEME = "gotoh-1999"
+
+SchemeName = Literal[tuple(SCHEMES)]
+
+
+class Scheme(Part):
+    """The discretisation: a named scheme and its parts (docs/model.md, docs/case-files.md)."""
+
+    name: SchemeName = Field(DEFAULT_SCHEME, description="the named scheme the parts start from")
+    number_density: NumberDensityPart = Field(default_factory=NumberDensityPart)
+    source: SourcePart = Field(default_factory=SourcePart)
+    gradient: GradientPart = Field(default_factory=GradientPart)
+    laplacian: LaplacianPart = Field(default_factory=LaplacianPart)
+    free_surface: FreeSurfacePart = Field(default_factory=FreeSurfacePart)
+    walls: WallsPart = Field(default_factory=WallsPart)
+    shifting: ShiftingPart = Field(default_factory=ShiftingPart)
+    collision: CollisionPart = Field(default_factory=CollisionPart)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _named(cls, data: Any) -> Any:
+        """``"NAME"`` is ``{name = "NAME"}``; the named scheme's parts go under the table's."""
+        if isinstance(data, str):
+            data = {"name": data}
+        if isinstance(data, dict):
+            name = data.get("name", DEFAULT_SCHEME)
+            if isinstance(name, str) and name in SCHEMES:
+                data = deep_merge(SCHEMES[name], data)
+        return data
+
+    @classmethod
+    def named(cls, name: str = DEFAULT_SCHEME, **parts: dict[str, Any]) -> Scheme:
+        """The named scheme with some parts changed: ``Scheme.named("gotoh-1999",
+        source={"kind": "mixed"})``."""
+        return cls.model_validate({"name": name, **parts})
+
+    @property
+    def radii(self) -> tuple[float, float, float]:
+        """``(number density, gradient, Laplacian)`` radii, in d0."""
+        return self.number_density.radius, self.gradient.radius, self.laplacian.radius
+
+
+# where the keys of the flat discretisation parameters went (a hint in the error of an
+# old case file that still uses them)
+MOVED = {
+    "re_number_density": "scheme.number_density.radius",
+    "re_gradient": "scheme.gradient.radius",
+    "re_laplacian": "scheme.laplacian.radius",
+    "beta": "scheme.free_surface.beta",
+    "pressure_source": "scheme.source.kind",
+    "relaxation": "scheme.source.relaxation",
+    "compressibility": "scheme.source.compressibility",
+    "clip_negative_pressure": "scheme.source.clip_negative",
+    "pressure_gradient": "scheme.gradient.kind",
+    "stabilizer_radius": "scheme.gradient.stabilizer_radius",
+    "surface_walls_in_gradient": "scheme.gradient.surface_walls",
+    "shifting": "scheme.shifting.kind",
+    "shifting_coefficient": "scheme.shifting.coefficient",
+    "collision": "scheme.collision.kind",
+    "collision_distance": "scheme.collision.distance",
+    "restitution": "scheme.collision.restitution",
+    "wall_layers": "scheme.walls.layers",
+}
