@@ -56,6 +56,10 @@ def test_resumed_run_is_bit_identical(tmp_path, name, overrides, stop_at):
         piston = full.particles.group == 1
         assert full.particles.pos[piston, 0].max() + 0.005 == pytest.approx(0.002, rel=1e-9)
     assert resumed.summary()["solver_iterations_mean"] == full.summary()["solver_iterations_mean"]
+    # the energy budget goes on where it stopped: the same file, row for row
+    assert resumed.summary()["energy"] == full.summary()["energy"]
+    assert (tmp_path / "part" / "energy.csv").read_text() == \
+        (tmp_path / "full" / "energy.csv").read_text()
     last_full = load_checkpoint(latest_checkpoint(tmp_path / "full"))
     last_resumed = load_checkpoint(latest_checkpoint(tmp_path / "part"))
     for key, value in last_full.arrays.items():

@@ -10,8 +10,8 @@ line write and show them).  :func:`build` turns them, with the case's set-up, in
 - the :class:`~mpsflow.state.State` with its neighbour list;
 - a factory of fresh pressure solvers (a restart without cached state needs one);
 - the :class:`Schedule` of the loop (times, outputs, checkpoints, time step);
-- the :class:`~mpsflow.health.HealthMonitor` and the recorders (the case's and the
-  probes).
+- the :class:`~mpsflow.health.HealthMonitor` and the recorders (the case's, the
+  probes' and the energy budget's, :mod:`mpsflow.analysis.energy`).
 
 :class:`~mpsflow.simulation.Simulation` keeps the loop and the scheduling, and holds
 the parameters only to write them out (``parameters.json``, checkpoints, summary).
@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .analysis.energy import EnergyRecorder
 from .cases import CaseSetup
 from .health import HealthMonitor
 from .kernels.operators import lattice_reference
@@ -158,6 +159,7 @@ def build(p: Parameters, setup: CaseSetup) -> Parts:
         from .probes import build_probe_recorders
 
         recorders += build_probe_recorders(p, model)
+    recorders.append(EnergyRecorder.for_run(model, p.output_interval, p.start_time))
     bounds = setup.bounds or default_bounds(particles, p.particle_distance)
     fluid = state.fluid
     speeds = np.sqrt((particles.vel[fluid] ** 2).sum(axis=1)) if fluid.any() else [0.0]

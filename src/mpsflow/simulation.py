@@ -199,7 +199,7 @@ class Simulation:
         s = self.stats
         it = np.asarray(s.iterations) if s.iterations else np.zeros(1)
         n = self.particles.n
-        return {
+        out = {
             "mpsflow_version": __version__,
             "case": self.schedule.case,
             "scheme": self.params.scheme.model_dump(mode="json"),
@@ -223,6 +223,11 @@ class Simulation:
             "notes": self.setup.notes,
             "parameters": self.params.model_dump(mode="json"),
         }
+        for rec in self.recorders:  # what a recorder adds (the energy budget)
+            items = getattr(rec, "summary_items", None)
+            if items is not None:
+                out.update(items(self))
+        return out
 
     # ----------------------------------------------------------------- checkpoints
     def checkpoint_data(self) -> tuple[dict, dict]:
