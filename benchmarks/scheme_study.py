@@ -28,7 +28,9 @@ Metrics (the issue "One modern MPS scheme for every case"):
 - ``dam-break``: the ``dam-break`` front ``Z(T)`` (:mod:`mpsflow.analysis.surge`) at
   ``d0 = L/--n`` to ``T = 2.5``: RMS and mean relative difference over
   ``0.5 <= T <= 2.5`` against the Koshizuka & Oka experiment, both Martin & Moyce series
-  and the original MPS.
+  and the original MPS; and ``energy_loss``, the share of the released potential energy
+  that is lost other than by viscosity by ``T = 2.5`` (before the impact, where an
+  inviscid collapse loses none; :mod:`mpsflow.analysis.energy`).
 - ``lobovsky``: ``dam-break-lobovsky`` at ``d0 = --lobovsky-d0`` (default 1.61/80 m;
   10 mm is the case default) to ``t* = 5.6``: sensor 1's impact time (``p* >= 0.1``)
   against the measured 2.444, its mean over ``3.5 <= t* <= 5.5`` against 0.671, and its
@@ -200,6 +202,11 @@ def dam_break(scheme: dict, n: int, threads: int | None = None) -> dict:
     T, Z = surge.scaled(front.t, front.x, L_KO)
     out = {"n": n, "d0": L_KO / n, "T_reached": float(T[-1]), "steps": sim.stats.steps,
            "wall_s": round(wall, 1)}
+    # before the front reaches the far wall an inviscid collapse keeps its energy: the
+    # share of the released potential energy the scheme has lost by the end (T = 2.5)
+    energy = sim.summary()["energy"]
+    if energy["potential_J"] < 0.0:
+        out["energy_loss"] = -energy["other_J"] / -energy["potential_J"]
     short = {"Koshizuka & Oka 1996, experiment": "ko_experiment",
              "Martin & Moyce 1952, a = 1.125 in": "mm_1.125in",
              "Martin & Moyce 1952, a = 2.25 in": "mm_2.25in",

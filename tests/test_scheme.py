@@ -11,6 +11,9 @@ from mpsflow.cases import all_cases, get_case
 from mpsflow.config import resolve_parameters
 from mpsflow.params import ParameterError
 from mpsflow.physics import pressure_gradient as pg
+from mpsflow.physics.collision import NoCollision
+from mpsflow.physics.source import MixedSource
+from mpsflow.physics.surface import NumberDensitySurface
 from mpsflow.scheme import MOVED, SCHEMES, Scheme
 
 
@@ -49,8 +52,10 @@ def test_the_parts_become_the_model_in_metres():
     m = build_model(p, case.build(p))
     assert m.re_gradient == pytest.approx(2.5 * 0.0146)
     assert m.pressure_gradient == pg.StabilizedGradient(0.8 * 0.0146)
-    assert m.collision_distance is None and m.beta == 0.9
-    assert m.mixed_source and m.relaxation == 0.05 and not m.surface_walls_in_gradient
+    assert m.collision == NoCollision()
+    assert m.free_surface == NumberDensitySurface(0.9, m.n0)
+    assert m.source == MixedSource(0.05, 0.45e-9, True)
+    assert not m.surface_walls_in_gradient
 
 
 @pytest.mark.parametrize("old", sorted(MOVED))

@@ -29,8 +29,11 @@ from .health import HealthMonitor
 from .kernels.operators import lattice_reference
 from .neighbors import NeighborList
 from .params import Parameters
+from .physics.collision import COLLISIONS
 from .physics.pressure_gradient import make_pressure_gradient
 from .physics.shifting import make_shifting
+from .physics.source import SOURCES
+from .physics.surface import SURFACES
 from .solvers.linear import make_linear_solver
 from .state import Model, State
 
@@ -92,7 +95,7 @@ def make_closure(p: Parameters):
 
 def build_model(p: Parameters, setup: CaseSetup) -> Model:
     """The frozen model: radii in metres (``re * d0``) and their ``n0`` and ``lambda0``
-    on the initial lattice (eqs. 7-8, 6)."""
+    on the initial lattice (eqs. 7-8, 6), and each part of the scheme built once."""
     d0 = p.particle_distance
     dim = p.dim
     sc = p.scheme
@@ -107,14 +110,13 @@ def build_model(p: Parameters, setup: CaseSetup) -> Model:
         dim=dim, d0=d0, density=p.density, viscosity=p.viscosity,
         gravity=np.asarray(p.gravity, dtype=float),
         re_number_density=re_n, re_gradient=re_g, re_laplacian=re_l, n0=n0,
-        n0_gradient=n0_g, n0_laplacian=n0_l, lambda0=lam, beta=sc.free_surface.beta,
-        relaxation=sc.source.relaxation, compressibility=sc.source.compressibility,
-        mixed_source=sc.source.kind == "mixed",
-        clip_negative_pressure=sc.source.clip_negative,
-        collision_distance=(sc.collision.distance * d0
-                            if sc.collision.kind == "pairwise" else None),
-        restitution=sc.collision.restitution, closure=make_closure(p), n0_sps=n0_sps,
-        period=period,
+        n0_gradient=n0_g, n0_laplacian=n0_l, lambda0=lam,
+        source=SOURCES[sc.source.kind](sc.source.relaxation, sc.source.compressibility,
+                                       sc.source.clip_negative),
+        free_surface=SURFACES[sc.free_surface.kind](sc.free_surface.beta, n0),
+        collision=COLLISIONS[sc.collision.kind](sc.collision.distance * d0,
+                                                sc.collision.restitution),
+        closure=make_closure(p), n0_sps=n0_sps, period=period,
         lower=lower, moving_walls=tuple(setup.moving_walls),
         velocity_zones=tuple(setup.velocity_zones),
         pressure_gradient=make_pressure_gradient(sc.gradient.kind,

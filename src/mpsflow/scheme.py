@@ -15,9 +15,11 @@ A scheme is a named set of choices (:data:`SCHEMES`), one table per part::
 The parts: the number density (its radius), the pressure source of the Poisson equation,
 the pressure gradient, the Laplacian, the free-surface detection, the walls, particle
 shifting and the collision correction.  What each kind means is in :mod:`mpsflow.physics`
-(the models) and ``docs/model.md``; :mod:`mpsflow.build` turns the parts into the frozen
-model of the step (radii into metres, the ``n0`` of each radius), once.  Radii are in
-units of the particle distance ``d0``.
+(the models; each module's registry, e.g. ``GRADIENTS``, gives a part its allowed kinds,
+so a new variant is a model there and one entry in its registry) and ``docs/model.md``.
+:mod:`mpsflow.build` turns the parts into the frozen model of the step (radii into
+metres, the ``n0`` of each radius), once.  Radii are in units of the particle distance
+``d0``.
 
 ``name`` says which named scheme the parts start from; the parts written out with a run
 (``parameters.json``, checkpoints) are the resolved ones, every key of every part.
@@ -29,8 +31,11 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from .physics.collision import COLLISIONS
 from .physics.pressure_gradient import GRADIENTS
 from .physics.shifting import SHIFTINGS
+from .physics.source import SOURCES
+from .physics.surface import SURFACES
 from .trees import deep_merge
 
 # the allowed values of scheme.gradient.kind: the models physics/pressure_gradient.py offers
@@ -39,7 +44,10 @@ GradientKind = Literal[tuple(GRADIENTS)]
 # the allowed values of scheme.shifting.kind: the models physics/shifting.py offers
 ShiftingKind = Literal[tuple(SHIFTINGS)]
 
-SourceKind = Literal["density", "mixed"]
+# and those of the other parts, from the modules that define them
+SourceKind = Literal[tuple(SOURCES)]
+SurfaceKind = Literal[tuple(SURFACES)]
+CollisionKind = Literal[tuple(COLLISIONS)]
 
 
 class Part(BaseModel):
@@ -92,7 +100,7 @@ class LaplacianPart(Part):
 class FreeSurfacePart(Part):
     """Which particles carry the free-surface condition ``p = 0``."""
 
-    kind: Literal["number-density"] = Field(
+    kind: SurfaceKind = Field(
         "number-density", description="number-density: free surface if n* < beta n0"
     )
     beta: float = Field(0.97, gt=0.0, lt=1.0, description="free surface if n* < beta n0")
@@ -118,7 +126,7 @@ class ShiftingPart(Part):
 class CollisionPart(Part):
     """The collision correction of close fluid pairs (MODEL.md section 2)."""
 
-    kind: Literal["pairwise", "none"] = Field(
+    kind: CollisionKind = Field(
         "pairwise", description="pairwise: close pairs collide inelastically; none: off"
     )
     distance: float = Field(0.5, gt=0.0, lt=1.0, description="pairs closer collide, in d0")

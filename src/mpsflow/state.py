@@ -57,13 +57,10 @@ class Model:
     n0_gradient: float
     n0_laplacian: float
     lambda0: float
-    beta: float
-    relaxation: float
-    compressibility: float
-    mixed_source: bool  # velocity-divergence source plus a weak density term
-    clip_negative_pressure: bool
-    collision_distance: float | None  # metres; None = no collision correction
-    restitution: float
+    # the parts of the scheme, each a frozen model of mpsflow.physics chosen in mpsflow.build
+    source: object  # the pressure equation's source (mpsflow.physics.source)
+    free_surface: object  # the Dirichlet particles (mpsflow.physics.surface)
+    collision: object  # the close-pair correction (mpsflow.physics.collision)
     closure: Closure
     pressure_gradient: object  # the correction stage's model (mpsflow.physics.pressure_gradient)
     n0_sps: float

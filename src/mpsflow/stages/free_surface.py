@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from ..state import Model, State, timed
 
 
 @timed("number_density")
 def detect_free_surface(model: Model, s: State) -> None:
-    """Stage 4: ``n*_i < beta n0`` marks a free-surface particle (Dirichlet ``p = 0``)."""
+    """Stage 4: the free-surface particles (Dirichlet ``p = 0``), by the scheme's
+    detection (``n*_i < beta n0``, :mod:`mpsflow.physics.surface`)."""
     p = s.particles
-    np.less(p.number_density, model.beta * model.n0, out=p.free_surface)
-    p.free_surface &= s.pressure_carrier
+    model.free_surface.detect(p.number_density, s.pressure_carrier, p.free_surface)

@@ -8,10 +8,7 @@ from ..state import Model, State, timed
 def short_radius(model: Model) -> float:
     """The largest radius of the kernels that use the inner neighbour list: number
     density, pressure gradient, velocity divergence and collision (metres)."""
-    radii = [model.re_number_density, model.re_gradient]
-    if model.collision_distance is not None:
-        radii.append(model.collision_distance)
-    return max(radii)
+    return max(model.re_number_density, model.re_gradient, model.collision.reach)
 
 
 @timed("neighbors")

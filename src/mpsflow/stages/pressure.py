@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..kernels import operators as ops
 from ..physics.dry_walls import mark_dry_walls
 from ..solvers.assembly import ppe_matrix
 from ..solvers.linear import SolveInfo
@@ -15,19 +14,17 @@ def solve_pressure(model: Model, s: State, dt: float) -> SolveInfo:
     """Stage 5: assemble and solve the pressure Poisson equation (warm start)."""
     p = s.particles
     nl = s.neighbors
-    divergence = None
+    source = model.source
     with per_particle():
-        if model.mixed_source:
-            divergence = s.divergence
-            ops.vector_divergence(p.pos, p.vel, nl.inner_offsets, nl.inner_indices,
-                                  model.re_gradient, model.n0_gradient, model.period,
-                                  s.pressure_carrier, s.pressure_carrier, divergence)
+        divergence = source.divergence(p.pos, p.vel, nl.inner_offsets, nl.inner_indices,
+                                       model.re_gradient, model.n0_gradient, model.period,
+                                       s.pressure_carrier, s.divergence)
         with timer(s, "assembly"):
             A, rhs = ppe_matrix(
                 p.pos, nl.offsets, nl.indices, model.period, s.row_of, p.free_surface,
                 p.number_density, re=model.re_laplacian, n0_number_density=model.n0,
                 n0_laplacian=model.n0_laplacian, lambda0=model.lambda0, density=model.density,
-                dt=dt, relaxation=model.relaxation, compressibility=model.compressibility,
+                dt=dt, relaxation=source.relaxation, compressibility=source.compressibility,
                 n_rows=s.n_rows, divergence=divergence, hint=s.matrix_row_lengths,
                 rows=s.rows)
         # dry walls carry no source (physics/dry_walls.py)
@@ -44,6 +41,6 @@ def solve_pressure(model: Model, s: State, dt: float) -> SolveInfo:
         p.pressure[s.dummies] = 0.0
     else:
         p.pressure[:] = x
-    if model.clip_negative_pressure:
+    if source.clip_negative:
         np.maximum(p.pressure, 0.0, out=p.pressure)
     return info
