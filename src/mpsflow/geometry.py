@@ -9,6 +9,8 @@ layers beyond are dummies.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from .particles import DUMMY, FLUID, WALL, Particles
@@ -37,6 +39,35 @@ def wall_rows(scheme) -> tuple[int, int]:
     part's solved rows, and the dummies behind them that give the last a full number
     density."""
     return scheme.walls.layers, dummy_layers_for(scheme.number_density.radius)
+
+
+@dataclass(frozen=True)
+class WallBox:
+    """The fluid side of a case's walls: the box ``lo <= x <= hi`` (infinite bounds
+    allowed: an open top, a periodic direction).  Every wall particle lies outside it;
+    :meth:`frame` gives each particle's distance behind the wall line and the unit normal
+    towards the fluid (at a corner, towards the box's corner)."""
+
+    lo: tuple[float, ...]
+    hi: tuple[float, ...]
+
+    def frame(self, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(normal (N, dim), depth (N,))``; zero for points inside the box."""
+        pos = np.asarray(pos, dtype=float)
+        nearest = np.clip(pos, np.asarray(self.lo, float), np.asarray(self.hi, float))
+        offset = nearest - pos
+        depth = np.sqrt((offset * offset).sum(axis=1))
+        normal = np.divide(offset, depth[:, None], out=np.zeros_like(offset),
+                           where=depth[:, None] > 0.0)
+        return normal, depth
+
+
+def open_tank(lo, hi) -> WallBox:
+    """The fluid side of the walls of :func:`tank` ``(lo, hi)`` with an open top: the box
+    without a top."""
+    top = np.asarray(hi, float).copy()
+    top[-1] = np.inf
+    return WallBox(tuple(float(v) for v in lo), tuple(float(v) for v in top))
 
 
 def _cells(lo, hi, d0):

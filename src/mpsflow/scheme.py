@@ -36,6 +36,7 @@ from .physics.pressure_gradient import GRADIENTS
 from .physics.shifting import SHIFTINGS
 from .physics.source import SOURCES
 from .physics.surface import SURFACES
+from .physics.wall_treatment import WALL_TREATMENTS
 from .trees import deep_merge
 
 # the allowed values of scheme.gradient.kind: the models physics/pressure_gradient.py offers
@@ -48,6 +49,7 @@ ShiftingKind = Literal[tuple(SHIFTINGS)]
 SourceKind = Literal[tuple(SOURCES)]
 SurfaceKind = Literal[tuple(SURFACES)]
 CollisionKind = Literal[tuple(COLLISIONS)]
+WallKind = Literal[tuple(WALL_TREATMENTS)]
 
 
 class Part(BaseModel):
@@ -107,9 +109,16 @@ class FreeSurfacePart(Part):
 
 
 class WallsPart(Part):
-    """The wall particles: rows solved for pressure, the rest are dummies."""
+    """The walls: how they enter the viscous term; rows solved for pressure."""
 
+    kind: WallKind = Field(
+        "particles", description="particles: walls carry the wall velocity; mirror: the "
+        "fluid's mirror image across the wall line (Morris et al. 1997)"
+    )
     layers: int = Field(2, ge=1, le=4, description="wall layers solved for pressure")
+    mirror_cap: float = Field(
+        4.0, ge=1.0, le=10.0, description="mirror: largest factor 1 + depth_j/d_i of a pair"
+    )
 
 
 class ShiftingPart(Part):

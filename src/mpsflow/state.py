@@ -61,6 +61,7 @@ class Model:
     source: object  # the pressure equation's source (mpsflow.physics.source)
     free_surface: object  # the Dirichlet particles (mpsflow.physics.surface)
     collision: object  # the close-pair correction (mpsflow.physics.collision)
+    walls: object  # the walls in the viscous term (mpsflow.physics.wall_treatment)
     closure: Closure
     pressure_gradient: object  # the correction stage's model (mpsflow.physics.pressure_gradient)
     n0_sps: float

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..geometry import WallBox
 from ..params import Parameters
 from ..particles import Particles
 from ..physics.walls import MovingWall, VelocityZone
@@ -29,6 +30,9 @@ class CaseSetup:
     # the fastest flow the case can make without a numerical fault (m/s; default from
     # gravity and the box, see mpsflow.health.HealthMonitor)
     reference_speed: float | None = None
+    # where the fluid side of the walls is (mpsflow.geometry.WallBox), for wall
+    # treatments that need the wall line (scheme.walls.kind = "mirror"); None: unknown
+    wall_region: WallBox | None = None
     notes: dict = field(default_factory=dict)  # case facts for the summary
     recorders: list = field(default_factory=list)  # see simulation.Recorder
 

@@ -25,7 +25,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field, model_validator
 
-from ..geometry import cells_along, fill_box, fluid_block, support_layers
+from ..geometry import WallBox, cells_along, fill_box, fluid_block, support_layers
 from ..params import Parameters, Section, SolverMethod, SolverParameters
 from ..particles import DUMMY, NO_GROUP, WALL, Particles
 from ..physics.walls import MovingWall
@@ -63,6 +63,12 @@ def channel_particles(p: Parameters, height: float, lateral, upper_group: int) -
     lower = wall_slab(lateral, 0.0, -1, layers, p.scheme.walls.layers, d0, NO_GROUP)
     upper = wall_slab(lateral, height, +1, layers, p.scheme.walls.layers, d0, upper_group)
     return Particles.concatenate([water, lower, upper])
+
+
+def channel_walls(dim: int, height: float) -> WallBox:
+    """The fluid side of the channel's walls: ``0 <= y <= height``, unbounded along them."""
+    inf = float("inf")
+    return WallBox((-inf,) * (dim - 1) + (0.0,), (inf,) * (dim - 1) + (float(height),))
 
 
 def periodic_box(p: Parameters, lateral) -> tuple[np.ndarray, np.ndarray]:
@@ -158,7 +164,8 @@ def build(p: CouetteParameters) -> CaseSetup:
     period, lower = periodic_box(p, lateral)
     notes = {"height": g.height, "wall_speed": g.wall_speed,
              "reynolds": g.wall_speed * g.height / p.viscosity if p.viscosity > 0 else None}
-    return CaseSetup(particles, moving_walls=[wall], period=period, lower=lower, notes=notes)
+    return CaseSetup(particles, moving_walls=[wall], period=period, lower=lower, notes=notes,
+                     wall_region=channel_walls(p.dim, g.height))
 
 
 CASE = register(CaseDefinition(

@@ -14,7 +14,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
-from ..geometry import fluid_block, tank, wall_rows
+from ..geometry import fluid_block, open_tank, tank, wall_rows
 from ..params import Parameters, Section
 from ..particles import Particles
 from .base import CaseDefinition, CaseSetup, register
@@ -70,6 +70,7 @@ def build(p: DamBreakParameters) -> CaseSetup:
     bounds_hi = np.array(tank_hi, dtype=float) + margin
     bounds_hi[-1] = max(g.tank_height, g.column_height) * 2
     return CaseSetup(Particles.concatenate([water, walls]), bounds=(bounds_lo, bounds_hi),
+                     wall_region=open_tank(lo, tank_hi),
                      notes={"column_width": g.column_width})
 
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from pydantic import Field
 
-from ..geometry import fluid_block, tank, wall_rows
+from ..geometry import fluid_block, open_tank, tank, wall_rows
 from ..params import Parameters, Section
 from ..particles import Particles
 from ..scheme import Scheme
@@ -51,7 +51,8 @@ def build(p: HydrostaticParameters) -> CaseSetup:
     water = fluid_block(lo, hi, d0)
     hi_wall = list(hi)
     walls = tank(lo, hi_wall, d0, *wall_rows(p.scheme), open_top=True, wall_top=hi[-1] + 3 * d0)
-    return CaseSetup(Particles.concatenate([water, walls]), notes={"depth": g.depth})
+    return CaseSetup(Particles.concatenate([water, walls]), wall_region=open_tank(lo, hi),
+                     notes={"depth": g.depth})
 
 
 CASE = register(CaseDefinition(

@@ -18,7 +18,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
-from ..geometry import fluid_block, tank, wall_rows
+from ..geometry import fluid_block, open_tank, tank, wall_rows
 from ..params import Parameters, ProbeSpec, Section
 from ..particles import Particles
 from .base import CaseDefinition, CaseSetup, Comparison, register
@@ -101,6 +101,7 @@ def build(p: LobovskyParameters) -> CaseSetup:
     lo = np.array([-margin, -margin])
     hi = np.array([g.tank_length + margin, 2 * g.tank_height])
     return CaseSetup(Particles.concatenate([water, walls]), bounds=(lo, hi),
+                     wall_region=open_tank([0.0, 0.0], [g.tank_length, g.column_height]),
                      notes={"column_height": g.column_height,
                             "column_built_m": [round(g.column_length / d0) * d0,
                                                round(g.column_height / d0) * d0],

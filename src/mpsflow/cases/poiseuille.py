@@ -19,6 +19,7 @@ from .couette import (
     ChannelGeometry,
     ChannelParameters,
     channel_particles,
+    channel_walls,
     gravity_default,
     lateral_lengths,
     periodic_box,
@@ -47,7 +48,8 @@ def build(p: PoiseuilleParameters) -> CaseSetup:
     force = p.gravity[0]
     u_max = force * g.height**2 / (8 * p.viscosity) if p.viscosity > 0 else None
     notes = {"height": g.height, "body_force": force, "u_max": u_max}
-    return CaseSetup(particles, period=period, lower=lower, notes=notes)
+    return CaseSetup(particles, period=period, lower=lower, notes=notes,
+                     wall_region=channel_walls(p.dim, g.height))
 
 
 CASE = register(CaseDefinition(

@@ -100,6 +100,21 @@ def explicit_acceleration(pos, vel, re, coef, fluid, force, gravity, period=None
     return np.where(fluid[:, None], coef * lap + force + gravity, force)
 
 
+def explicit_acceleration_mirrored(pos, vel, re, coef, fluid, normal, depth, cap, force,
+                                   gravity, period=None):
+    """As :func:`explicit_acceleration`, a neighbour ``j`` with ``depth_j > 0`` giving
+    ``-beta (u_i - u_j) w``, ``beta = min(1 + depth_j/d_i, cap)``, ``d_i = (r_i - r_j).n_j
+    - depth_j`` (``beta = cap`` where ``d_i`` is not positive)."""
+    w, dx = weights(pos, re, period)  # dx[i, j] = r_j - r_i
+    d_i = -(dx * normal[None, :, :]).sum(axis=-1) - depth[None, :]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        beta = np.where(d_i * (cap - 1.0) > depth[None, :], 1.0 + depth[None, :] / d_i, cap)
+    diff = vel[None, :, :] - vel[:, None, :]
+    behind = (depth > 0.0)[None, :, None]
+    lap = (w[..., None] * np.where(behind, beta[..., None] * diff, diff)).sum(axis=1)
+    return np.where(fluid[:, None], coef * lap + force + gravity, force)
+
+
 def predict(pos, vel, acc, active, dt):
     """``(r*, u*)``: ``u* = u + dt acc``, ``r* = r + dt u*`` where ``active``."""
     new_vel = np.where(active[:, None], vel + dt * acc, vel)

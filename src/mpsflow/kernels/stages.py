@@ -12,7 +12,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from .pairs import each_candidate, pair_weight, vector_difference
+from .pairs import component, each_candidate, pair_weight, vector_difference
 
 
 @nb.njit(cache=True, inline="always")
@@ -41,6 +41,56 @@ def explicit_acceleration(pos, vel, offsets, indices, re, coef, period, fluid, f
             continue
         s0, s1, s2 = each_candidate(_viscous_term, (0.0, 0.0, 0.0), data, pos, offsets,
                                     indices, i, period, None)
+        acc[i, 0] = coef * s0 + force[i, 0] + gravity[0]
+        if dim > 1:
+            acc[i, 1] = coef * s1 + force[i, 1] + gravity[1]
+        if dim > 2:
+            acc[i, 2] = coef * s2 + force[i, 2] + gravity[2]
+
+
+@nb.njit(cache=True, inline="always")
+def _mirrored_viscous_term(acc, data, pos, period, i, j, r2, w):
+    """``s += (u_j - u_i) w``, where ``j`` is behind a wall line (``depth_j > 0``)
+    ``s -= beta (u_i - u_j) w`` with ``beta = min(1 + depth_j/d_i, cap)``, ``d_i`` the
+    distance of ``i`` from ``j``'s wall line along its normal (Morris, Fox & Zhu 1997);
+    ``data = (vel, re, re^2, normal, depth, cap)``."""
+    w = pair_weight(r2, data[1], data[2])
+    dj = data[4][j]
+    if dj <= 0.0:
+        return vector_difference(acc, data, pos, period, i, j, r2, w)
+    dim = pos.shape[1]
+    along = 0.0  # (r_i - r_j) . n_j
+    for d in range(dim):
+        along -= component(pos, i, j, d, period) * data[3][j, d]
+    di = along - dj
+    cap = data[5]
+    beta = cap
+    if di * (cap - 1.0) > dj:
+        beta = 1.0 + dj / di
+    s0, s1, s2 = acc
+    s0 -= beta * (data[0][i, 0] - data[0][j, 0]) * w
+    if dim > 1:
+        s1 -= beta * (data[0][i, 1] - data[0][j, 1]) * w
+    if dim > 2:
+        s2 -= beta * (data[0][i, 2] - data[0][j, 2]) * w
+    return s0, s1, s2
+
+
+@nb.njit(cache=True, parallel=True)
+def explicit_acceleration_mirrored(pos, vel, offsets, indices, re, coef, period, fluid,
+                                   normal, depth, cap, force, gravity, acc):
+    """:func:`explicit_acceleration` with the walls as the fluid's mirror image in the
+    viscous sum (:func:`_mirrored_viscous_term`): ``normal`` ``(N, dim)`` and ``depth``
+    ``(N,)`` (m) of each particle behind a wall line, ``depth = 0`` for the others."""
+    n, dim = pos.shape
+    data = (vel, re, re * re, normal, depth, cap)
+    for i in nb.prange(n):
+        if not fluid[i]:
+            for d in range(dim):
+                acc[i, d] = force[i, d]
+            continue
+        s0, s1, s2 = each_candidate(_mirrored_viscous_term, (0.0, 0.0, 0.0), data, pos,
+                                    offsets, indices, i, period, None)
         acc[i, 0] = coef * s0 + force[i, 0] + gravity[0]
         if dim > 1:
             acc[i, 1] = coef * s1 + force[i, 1] + gravity[1]

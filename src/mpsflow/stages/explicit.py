@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from ..kernels import stages
 from ..state import Model, State, per_particle, timed
 
 
@@ -16,6 +15,5 @@ def explicit_forces(model: Model, s: State) -> None:
         model.closure.acceleration(p.pos, p.vel, p.kind, nl.offsets, nl.indices, model.d0,
                                    model.n0_sps, model.period, s.sps_force,
                                    s.eddy_viscosity, s.sps_k)
-        stages.explicit_acceleration(p.pos, p.vel, nl.offsets, nl.indices,
-                                     model.re_laplacian, coef, model.period, s.fluid,
-                                     s.sps_force, model.gravity, s.acc)
+        model.walls.viscous(p.pos, p.vel, nl.offsets, nl.indices, model.re_laplacian, coef,
+                            model.period, s.fluid, s.sps_force, model.gravity, s.acc)

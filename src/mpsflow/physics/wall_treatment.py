@@ -1,0 +1,68 @@
+"""How walls enter the viscous term, chosen once at set-up (``scheme.walls.kind``).
+
+- :class:`ParticleWalls`: wall and dummy particles carry the wall velocity and enter the
+  Laplacian as they are (the paper's method).  On a lattice this puts the no-slip plane
+  0.67 d0 beyond the wall line at ``re = 3.1 d0`` (``analysis.channel.lattice_wall_offset``):
+  a channel is that much wider than its walls.
+- :class:`MirrorWalls`: the walls are the fluid's mirror image across the wall line
+  (Morris, Fox & Zhu 1997): in the sum of fluid particle ``i`` a wall particle ``j`` at
+  ``depth_j`` behind the wall line stands for ``u_w - (depth_j/d_i)(u_i - u_w)``, ``d_i``
+  the distance of ``i`` from the line, so the pair gives ``-beta (u_i - u_w) w`` with
+  ``beta = min(1 + depth_j/d_i, cap)``.  That is exact for a velocity linear in the
+  distance from the wall and puts the no-slip plane on the wall line.  It needs the
+  wall line: the case's :class:`~mpsflow.geometry.WallBox`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..kernels import stages
+
+
+@dataclass(frozen=True)
+class ParticleWalls:
+    """Walls enter the viscous sum with their own velocity."""
+
+    def viscous(self, pos, vel, offsets, indices, re, coef, period, fluid, force, gravity,
+                acc) -> None:
+        """``acc = coef <sum (u_j - u_i) w> + force + g`` at fluid particles."""
+        stages.explicit_acceleration(pos, vel, offsets, indices, re, coef, period, fluid,
+                                     force, gravity, acc)
+
+
+@dataclass(frozen=True, eq=False)
+class MirrorWalls:
+    """Walls as the fluid's mirror image; ``normal`` ``(N, dim)`` and ``depth`` ``(N,)``
+    (m) of every particle behind the wall line (zero for the others)."""
+
+    normal: np.ndarray
+    depth: np.ndarray
+    cap: float
+
+    def viscous(self, pos, vel, offsets, indices, re, coef, period, fluid, force, gravity,
+                acc) -> None:
+        stages.explicit_acceleration_mirrored(pos, vel, offsets, indices, re, coef, period,
+                                              fluid, self.normal, self.depth, self.cap,
+                                              force, gravity, acc)
+
+
+def mirror_walls(frame: tuple[np.ndarray, np.ndarray] | None, cap: float) -> MirrorWalls:
+    if frame is None:
+        raise ParameterError("scheme.walls.kind = 'mirror' needs the case to say where its "
+                         "wall lines are (CaseSetup.wall_region); use 'particles'")
+    normal, depth = frame
+    return MirrorWalls(np.ascontiguousarray(normal, np.float64),
+                       np.ascontiguousarray(depth, np.float64), float(cap))
+
+
+# the wall treatments by their name in the case schema (scheme.walls.kind); each is built
+# from the particles' wall frame (normal, depth), None where the case gives no wall line,
+# and the mirror factor's cap
+WALL_TREATMENTS = {
+    "particles": lambda frame, cap: ParticleWalls(),
+    "mirror": mirror_walls,
+}
