@@ -112,12 +112,11 @@ class WallsPart(Part):
     """The walls: how they enter the viscous term; rows solved for pressure."""
 
     kind: WallKind = Field(
-        "particles", description="particles: walls carry the wall velocity; mirror: the "
-        "fluid's mirror image across the wall line (Morris et al. 1997)"
+        "particles", description="walls in the viscous term: particles, or the fluid's mirror"
     )
     layers: int = Field(2, ge=1, le=4, description="wall layers solved for pressure")
     mirror_cap: float = Field(
-        4.0, ge=1.0, le=10.0, description="mirror: largest factor 1 + depth_j/d_i of a pair"
+        4.0, ge=1.0, le=10.0, description="mirror: largest factor 1 + depth_j/d_i"
     )
 
 
