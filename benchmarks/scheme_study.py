@@ -34,7 +34,9 @@ Metrics (the issue "One modern MPS scheme for every case"):
 - ``lobovsky``: ``dam-break-lobovsky`` at ``d0 = --lobovsky-d0`` (default 1.61/80 m;
   10 mm is the case default) to ``t* = 5.6``: sensor 1's impact time (``p* >= 0.1``)
   against the measured 2.444, its mean over ``3.5 <= t* <= 5.5`` against 0.671, and its
-  noise there (std of ``p*`` about its ``0.1 t*`` moving mean).
+  noise there (std of ``p*`` about its ``0.1 t*`` moving mean); sensors 2-4's means over
+  the same window against theirs, and gauges H1-H4's largest water-level error up to
+  ``t* = 5`` over ``H``.
 
 A run stopped by the health checks (or a still tank faster than ``sqrt(g H)``) reports
 ``"failed"`` with the message and the time reached; the metrics then cover the run up to
@@ -107,12 +109,12 @@ def _run(sim, end_time: float | None = None) -> str | None:
 
 def still_tank(scheme: dict, case_name: str, d0: float, end_time: float,
                mean_from: float = 0.5, threads: int | None = None,
-               dt_max: float | None = None, give_up: float = 1.0) -> dict:
+               dt_max: float | None = None, give_up: float = 1.0, dim: int = 2) -> dict:
     """Still water in ``hydrostatic`` or in ``dam-break`` with the column filling the tank
     (adaptive step at the default ``cfl``, no ``dt_max`` unless given); the metrics of the
     module doc.  The run is given up (``"failed"``) once a fluid particle is faster than
     ``give_up sqrt(g H)`` (a diverging tank slows to a crawl before the health checks
-    stop it)."""
+    stop it).  ``dim = 3``: the ``hydrostatic`` tank in 3D (its ``geometry.length`` deep)."""
     from mpsflow.cases import get_case
     from mpsflow.particles import FLUID
     from mpsflow.simulation import Simulation
@@ -121,6 +123,8 @@ def still_tank(scheme: dict, case_name: str, d0: float, end_time: float,
     extra = {}
     if case_name == "dam-break":
         extra["geometry"] = {"column_width": 0.584, "column_height": 0.146}
+    if dim == 3:
+        extra.update(dim=3, gravity=[0.0, 0.0, -G])
     p = case.parameters(particle_distance=d0, end_time=end_time, output_interval=end_time,
                         dt_max=dt_max, threads=threads, scheme=scheme, **extra)
     if case_name == "dam-break":
@@ -165,7 +169,15 @@ def still_tank(scheme: dict, case_name: str, d0: float, end_time: float,
     t0 = time.perf_counter()
     failed = _run(sim)
     wall = time.perf_counter() - t0
-    out = {"case": case_name, "d0": d0, "dt_max": dt_max, "depth": depth, "fluid": int(fluid.sum()),
+    energy = sim.summary()["energy"]
+    mechanical = next(r for r in sim.recorders if hasattr(r, "summary_items")).data()
+    out = {"case": case_name, "dim": dim, "d0": d0, "dt_max": dt_max, "depth": depth,
+           "fluid": int(fluid.sum()),
+           # a tank at rest can only lose energy: the largest gain over the run, and the
+           # end, over the initial potential energy above the floor
+           "energy_gain_max": float(np.max(mechanical["mechanical_J"]))
+           / energy["potential_scale_J"],
+           "energy_end": energy["mechanical_J"] / energy["potential_scale_J"],
            "end_time": end_time, "time_reached": sim.time, "steps": sim.stats.steps,
            "mean_dt": float(np.mean(acc["dt"])) if acc["dt"] else None,
            "lost": acc["outside"], "wall_s": round(wall, 1),
@@ -255,8 +267,34 @@ def lobovsky(scheme: dict, d0: float, end_t_star: float = 5.6,
         smooth = moving_mean(t_star, p_star, 0.1)
         out["noise_std"] = float(np.std(p_star[sel] - smooth[sel]))
         out["std"] = float(np.std(p_star[sel]))
+    out.update(lobovsky_others(sim, lob, p.density))
     if failed:
         out["failed"] = failed
+    return out
+
+
+def lobovsky_others(sim, lob, density: float) -> dict:
+    """Sensors 2-4 (plateau over ``MEAN_WINDOW`` against the measured one, the issue's
+    target within 15 %) and gauges H1-H4 (largest ``|h - h_measured|/H`` up to ``t* = 5``,
+    the target 0.02, against the first record of each gauge)."""
+    from mpsflow.data import load_reference
+
+    out = {}
+    scale = np.sqrt(lob.G / lob.H)
+    for name in ("P2", "P3", "P4"):
+        data = next(r for r in sim.recorders if r.spec.name == name).data()
+        t_star = np.asarray(data["time_s"]) * scale
+        p_star = np.nan_to_num(np.asarray(data["pressure_Pa"]) / (density * lob.G * lob.H))
+        out[f"{name}_plateau_ratio"] = lob.window_mean(t_star, p_star) / lob.measured(name)[1]
+    for name in lob.GAUGES:
+        data = next(r for r in sim.recorders if r.spec.name == name).data()
+        t_star = np.asarray(data["time_s"]) * scale
+        h_star = np.nan_to_num(np.asarray(data["elevation_m"]) / lob.H)
+        _, ref, _ = load_reference(lob._DATA + lob.REFERENCES[name][0])
+        sel = t_star <= 5.0
+        if sel.any():
+            measured = np.interp(t_star[sel], ref[:, 0], ref[:, 1])
+            out[f"{name}_max_error"] = float(np.max(np.abs(h_star[sel] - measured)))
     return out
 
 
@@ -278,6 +316,8 @@ def main(argv=None) -> None:
                     help="dam break (and its still tank) d0 = L/n (repeatable; default 20)")
     ap.add_argument("--lobovsky-d0", type=float, default=1.61 / 80, help="Lobovsky d0 (m)")
     ap.add_argument("--threads", type=int, default=None, help="numba threads")
+    ap.add_argument("--dim", type=int, choices=(2, 3), default=2,
+                    help="still-hydrostatic: the tank in 2D or 3D")
     ap.add_argument("--json", type=Path, help="also append the lines to this file")
     args = ap.parse_args(argv)
 
@@ -297,7 +337,7 @@ def main(argv=None) -> None:
     for metric in metrics:
         if metric == "still-hydrostatic":
             results = [still_tank(scheme, "hydrostatic", args.d0, args.time,
-                                  threads=args.threads, dt_max=args.dt_max)]
+                                  threads=args.threads, dt_max=args.dt_max, dim=args.dim)]
         elif metric == "still-dam-break":
             results = [still_tank(scheme, "dam-break", L_KO / n, args.time,
                                   threads=args.threads, dt_max=args.dt_max) for n in ns]

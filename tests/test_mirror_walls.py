@@ -13,7 +13,7 @@ from mpsflow.analysis.channel import (
     poiseuille_startup,
     profile_at,
 )
-from mpsflow.build import build_model, wall_frame
+from mpsflow.build import build_model
 from mpsflow.cases import get_case
 from mpsflow.geometry import WallBox, open_tank
 from mpsflow.kernels import reference as ref
@@ -95,7 +95,7 @@ def test_mirror_needs_the_cases_wall_lines():
     case = get_case("jet")
     p = case.parameters(particle_distance=0.02, scheme={"walls": {"kind": "mirror"}})
     setup = case.build(p)
-    assert wall_frame(setup) is None
+    assert setup.wall_region is None
     with pytest.raises(ParameterError, match="scheme.walls.kind = 'mirror' needs"):
         build_model(p, setup)
     q = get_case("dam-break").parameters(particle_distance=0.0292)

@@ -29,7 +29,6 @@ from .health import HealthMonitor
 from .kernels.operators import lattice_reference
 from .neighbors import NeighborList
 from .params import Parameters
-from .particles import FLUID
 from .physics.collision import COLLISIONS
 from .physics.pressure_gradient import make_pressure_gradient
 from .physics.shifting import make_shifting
@@ -118,7 +117,7 @@ def build_model(p: Parameters, setup: CaseSetup) -> Model:
         free_surface=SURFACES[sc.free_surface.kind](sc.free_surface.beta, n0),
         collision=COLLISIONS[sc.collision.kind](sc.collision.distance * d0,
                                                 sc.collision.restitution),
-        walls=WALL_TREATMENTS[sc.walls.kind](wall_frame(setup), sc.walls.mirror_cap),
+        walls=WALL_TREATMENTS[sc.walls.kind](setup.wall_region, sc.walls.mirror_cap),
         closure=make_closure(p), n0_sps=n0_sps, period=period,
         lower=lower, moving_walls=tuple(setup.moving_walls),
         velocity_zones=tuple(setup.velocity_zones),
@@ -128,19 +127,6 @@ def build_model(p: Parameters, setup: CaseSetup) -> Model:
         shifting=make_shifting(sc.shifting.kind, sc.shifting.coefficient, d0, re_g, n0_g,
                                re_l),
     )
-
-
-def wall_frame(setup: CaseSetup) -> tuple[np.ndarray, np.ndarray] | None:
-    """``(normal, depth)`` of every particle against the case's wall lines (zero for
-    fluid), or None where the case gives no :class:`~mpsflow.geometry.WallBox`."""
-    if setup.wall_region is None:
-        return None
-    p = setup.particles
-    normal, depth = setup.wall_region.frame(p.pos)
-    fluid = p.kind == FLUID
-    normal[fluid] = 0.0
-    depth[fluid] = 0.0
-    return normal, depth
 
 
 def default_bounds(particles, d0: float) -> tuple[np.ndarray, np.ndarray]:

@@ -10,7 +10,8 @@
   the distance of ``i`` from the line, so the pair gives ``-beta (u_i - u_w) w`` with
   ``beta = min(1 + depth_j/d_i, cap)``.  That is exact for a velocity linear in the
   distance from the wall and puts the no-slip plane on the wall line.  It needs the
-  wall line: the case's :class:`~mpsflow.geometry.WallBox`.
+  wall lines: the case's :class:`~mpsflow.geometry.WallBox`, from which each wall
+  particle's normal and depth are taken at every step (a few array passes).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ParameterError
+from ..geometry import WallBox
 from ..kernels import stages
 
 
@@ -34,35 +36,41 @@ class ParticleWalls:
                                      force, gravity, acc)
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True)
 class MirrorWalls:
-    """Walls as the fluid's mirror image; ``normal`` ``(N, dim)`` and ``depth`` ``(N,)``
-    (m) of every particle behind the wall line (zero for the others)."""
+    """Walls as the fluid's mirror image across the wall lines of ``region`` (the fluid
+    side of the walls, :class:`~mpsflow.geometry.WallBox`)."""
 
-    normal: np.ndarray
-    depth: np.ndarray
+    region: WallBox
     cap: float
+
+    def frame(self, pos: np.ndarray, fluid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(normal, depth)`` of the particles behind a wall line, zero for fluid ones.
+
+        Taken from the positions at every call: the wall particles a process holds may
+        change (domain decomposition), and moving walls move along their wall lines."""
+        normal, depth = self.region.frame(pos)
+        depth[fluid] = 0.0
+        return normal, depth
 
     def viscous(self, pos, vel, offsets, indices, re, coef, period, fluid, force, gravity,
                 acc) -> None:
+        normal, depth = self.frame(pos, fluid)
         stages.explicit_acceleration_mirrored(pos, vel, offsets, indices, re, coef, period,
-                                              fluid, self.normal, self.depth, self.cap,
-                                              force, gravity, acc)
+                                              fluid, normal, depth, self.cap, force, gravity,
+                                              acc)
 
 
-def mirror_walls(frame: tuple[np.ndarray, np.ndarray] | None, cap: float) -> MirrorWalls:
-    if frame is None:
+def mirror_walls(region: WallBox | None, cap: float) -> MirrorWalls:
+    if region is None:
         raise ParameterError("scheme.walls.kind = 'mirror' needs the case to say where its "
-                         "wall lines are (CaseSetup.wall_region); use 'particles'")
-    normal, depth = frame
-    return MirrorWalls(np.ascontiguousarray(normal, np.float64),
-                       np.ascontiguousarray(depth, np.float64), float(cap))
+                             "wall lines are (CaseSetup.wall_region); use 'particles'")
+    return MirrorWalls(region, float(cap))
 
 
 # the wall treatments by their name in the case schema (scheme.walls.kind); each is built
-# from the particles' wall frame (normal, depth), None where the case gives no wall line,
-# and the mirror factor's cap
+# from the case's wall region (None where it gives none) and the mirror factor's cap
 WALL_TREATMENTS = {
-    "particles": lambda frame, cap: ParticleWalls(),
+    "particles": lambda region, cap: ParticleWalls(),
     "mirror": mirror_walls,
 }
