@@ -103,6 +103,22 @@ class RunStatistics:
         self.compile_seconds = float(d.get("compile_seconds", 0.0))
 
 
+def landing_dt(dt: float, remaining: float) -> float:
+    """The step to take with ``remaining`` seconds to the next target: all of it when
+    within a step, else the remaining time spread over whole steps so that none is tiny."""
+    if remaining <= dt * (1 + 1e-9):
+        return remaining
+    return remaining / math.ceil(remaining / dt - 1e-9)
+
+
+def following(time: float, interval: float | None, start: float, end: float) -> float | None:
+    """The first multiple of ``interval`` from ``start`` after ``time``, at most ``end``."""
+    if interval is None:
+        return None
+    k = math.floor((time - start) / interval + 1e-6)
+    return min(start + (k + 1) * interval, end)
+
+
 StepCallback = Callable[["Simulation", StepInfo], None]
 
 
@@ -317,11 +333,7 @@ class Simulation:
             dt = self._stable_dt = stable_dt(self.model, self.state, p.cfl, p.dt_max)
         else:
             dt = p.dt
-        remaining = t_target - self.state.time
-        if remaining <= dt * (1 + 1e-9):
-            return remaining
-        # spread the remaining time over whole steps so that none is tiny
-        return remaining / math.ceil(remaining / dt - 1e-9)
+        return landing_dt(dt, t_target - self.state.time)
 
     def advance(self, t_target: float) -> StepInfo:
         """One step towards ``t_target``, landing on it exactly when close."""
@@ -352,11 +364,8 @@ class Simulation:
 
     def _following(self, interval: float | None) -> float | None:
         """The first multiple of ``interval`` (from the start time) after now."""
-        if interval is None:
-            return None
         p = self.schedule
-        k = math.floor((self.state.time - p.start_time) / interval + 1e-6)
-        return min(p.start_time + (k + 1) * interval, p.end_time)
+        return following(self.state.time, interval, p.start_time, p.end_time)
 
     def _start(self) -> None:
         if self._started:

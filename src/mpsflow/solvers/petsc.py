@@ -120,6 +120,7 @@ class PetscCG:
 
     name = "petsc"
     prefix = "mpsflow_p_"
+    comm = None  # PETSc's communicator of the solve; None: COMM_SELF (one rank)
 
     def __init__(self, tolerance: float, max_iterations: int, reuse_steps: int = 1,
                  preconditioner: str = "gamg"):
@@ -148,7 +149,7 @@ class PetscCG:
 
     def _new_ksp(self):
         PETSc = self.PETSc
-        ksp = PETSc.KSP().create(PETSc.COMM_SELF)
+        ksp = PETSc.KSP().create(PETSc.COMM_SELF if self.comm is None else self.comm)
         ksp.setOptionsPrefix(self.prefix)
         ksp.setType(PETSc.KSP.Type.CG)
         ksp.setNormType(PETSc.KSP.NormType.UNPRECONDITIONED)

@@ -1,0 +1,294 @@
+"""A run on several MPI ranks: the serial stages on each rank's particles and halo.
+
+Every rank builds the case (:func:`mpsflow.build.build`), cuts it with
+:func:`~.partition.rcb` into boxes of whole cells of side ``re_max + skin`` (periodic
+directions are not cut) and keeps the particles in its box, followed by its halo
+(:mod:`.exchange`).  On these it runs the stage functions of :func:`mpsflow.step.step`
+unchanged, in the same order, and between them copies from the owners to the halo
+what a stage wrote before the next one reads it at neighbours:
+
+============================  ==========================================
+after                         halo copies refreshed
+============================  ==========================================
+predict, collide, correct     positions and velocities
+shift (when on)               positions
+number density                number density (the free-surface flags follow from it)
+pressure solve                pressure
+============================  ==========================================
+
+The values a stage computes at halo particles (from their incomplete neighbourhoods)
+are never read before they are overwritten, so the owned particles' results are the
+serial run's up to the order of the sums.  The neighbour lists are rebuilt when a
+particle of any rank has moved more than ``skin / 2`` (the serial test, made
+collective); at a rebuild the particles migrate to their owners and the halo is built
+anew.  The pressure equation is solved by :class:`.pressure.DistributedPetscCG`, the
+time step is the smallest over the ranks, and the particle count by kind and the set
+of particle ids are checked after every step (:class:`ParticlesLost`).
+
+Not distributed (a one-line :class:`~mpsflow.errors.ParameterError`): moving walls,
+velocity zones and the SPS closure (its stress at a neighbour is computed within the
+closure's one call).  The partition is the initial one for the whole run.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..build import build
+from ..cases import CaseSetup
+from ..errors import ParameterError
+from ..neighbors import max_displacement_sq, wrap_periodic
+from ..params import Parameters
+from ..particles import KIND_NAMES, Particles
+from ..physics.sps import Laminar
+from ..simulation import following, landing_dt
+from ..solvers.petsc import petsc
+from ..stages.collide import collide
+from ..stages.correct import correct
+from ..stages.explicit import explicit_forces
+from ..stages.free_surface import detect_free_surface
+from ..stages.neighbors import short_radius
+from ..stages.number_density import number_density
+from ..stages.predict import predict
+from ..stages.pressure import solve_pressure
+from ..stages.shift import shift
+from ..stages.time_step import stable_dt
+from ..state import State, StepInfo
+from .exchange import Exchange, take
+from .partition import rcb
+from .pressure import DistributedPetscCG
+
+
+class ParticlesLost(RuntimeError):
+    """The particles of all ranks no longer add up to those of the start."""
+
+
+def world():
+    """mpi4py's ``COMM_WORLD``, or a one-line :class:`ParameterError` without mpi4py."""
+    try:
+        from mpi4py import MPI
+    except ImportError as exc:
+        raise ParameterError(f"a run on several MPI ranks needs mpi4py, which cannot be "
+                             f"imported ({exc}); install it with scripts/install-petsc.sh"
+                             ) from None
+    return MPI.COMM_WORLD
+
+
+def check_distributable(model) -> None:
+    """A :class:`ParameterError` for what the distributed step does not support."""
+    if model.moving_walls or model.velocity_zones:
+        raise ParameterError("a run on several MPI ranks does not support moving walls or "
+                             "velocity zones yet; run it on one rank")
+    if not isinstance(model.closure, Laminar):
+        raise ParameterError("invalid value for 'turbulence': a run on several MPI ranks "
+                             "supports turbulence = 'laminar' only; run SPS on one rank")
+
+
+@dataclass
+class Fingerprint:
+    """What must stay the same in every step: particles by kind, the sums of the ids
+    and of their squares (int64)."""
+
+    values: np.ndarray
+
+    @classmethod
+    def of(cls, kind: np.ndarray, ids: np.ndarray) -> Fingerprint:
+        counts = [np.count_nonzero(kind == k) for k in KIND_NAMES]
+        ids = ids.astype(np.int64)
+        return cls(np.array([*counts, ids.sum(), (ids * ids).sum()], dtype=np.int64))
+
+
+class DistributedRun:
+    """A run of ``setup`` on the ranks of ``comm`` (default ``COMM_WORLD``).
+
+    ``state`` holds this rank's particles (owned first, ``n_owned`` of them, sorted by
+    ``ids``) and then its halo, as one :class:`~mpsflow.state.State` of the serial step.
+    """
+
+    def __init__(self, params: Parameters, setup: CaseSetup, comm=None):
+        self.comm = world() if comm is None else comm
+        petsc("a run on several MPI ranks")  # one-line ParameterError without petsc4py
+        self.rank = self.comm.Get_rank()
+        parts = build(params, setup)
+        self.params = params
+        self.model = parts.model
+        self.schedule = parts.schedule
+        check_distributable(self.model)
+        particles = parts.state.particles
+        cell = params.cutoff + params.skin * params.particle_distance
+        self.partition = rcb(particles.pos, cell, self.comm.Get_size(),
+                             directions=self.model.period == 0.0)
+        self.exchange = Exchange(self.comm, self.partition)
+        arrays = {**particles.arrays(), "id": np.arange(particles.n, dtype=np.int64)}
+        self.fingerprint = Fingerprint.of(particles.kind, arrays["id"])
+        s = params.solver
+        self.solver = DistributedPetscCG(self.comm, s.tolerance, s.max_iterations)
+        self.neighbors = parts.state.neighbors
+        self.time, self.step_count = params.start_time, 0
+        self.rebuilds = 0
+        mine = self.partition.owner(particles.pos) == self.rank
+        self._localise(take(arrays, mine))
+        self.check_particles()
+
+    # ------------------------------------------------------------ the particles
+    def _localise(self, owned: dict[str, np.ndarray]) -> None:
+        """Hold ``owned`` and its halo as the state; number the pressure rows; build
+        the neighbour lists."""
+        self.n_owned = owned["pos"].shape[0]
+        local = self.exchange.build_halo(owned)
+        self.ids = local.pop("id")
+        state = State(Particles.from_arrays(local), self.time, self.step_count,
+                      self.neighbors, self.solver)
+        owned_rows = int(np.count_nonzero(state.pressure_carrier[:self.n_owned]))
+        first = self.comm.exscan(owned_rows) or 0
+        global_row = np.full(state.particles.n, -1.0)
+        global_row[state.rows[:owned_rows]] = first + np.arange(owned_rows)
+        self.exchange.refresh(global_row)
+        self.solver.set_rows(global_row[state.rows].astype(np.int64), owned_rows,
+                             self.comm.allreduce(owned_rows))
+        self.neighbors.update(state.particles.pos, force=True,
+                              inner_cutoff=short_radius(self.model))
+        self.state = state
+
+    def owned(self) -> dict[str, np.ndarray]:
+        """This rank's particles' arrays (copies), ``id`` among them."""
+        p = self.state.particles
+        n = self.n_owned
+        return {**{k: v[:n].copy() for k, v in p.arrays().items()}, "id": self.ids[:n].copy()}
+
+    def update_neighbors(self) -> bool:
+        """The collective rebuild: when a particle of any rank moved more than ``skin /
+        2`` since the last one, migrate, build the halo and the lists again."""
+        nl = self.neighbors
+        n = self.n_owned
+        pos = self.state.particles.pos
+        limit = 0.5 * nl.skin
+        moved = max_displacement_sq(pos[:n], nl.reference[:n], nl.period) > limit * limit
+        if not self.exchange.any(moved):
+            return False
+        self._localise(self.exchange.migrate(self.owned()))
+        self.rebuilds += 1
+        return True
+
+    def check_particles(self) -> None:
+        """Raise :class:`ParticlesLost` unless the owned particles of all ranks are
+        those of the start: the same count of every kind and the same ids, each once."""
+        from mpi4py import MPI
+
+        n = self.n_owned
+        ids = self.ids[:n]
+        mine = Fingerprint.of(self.state.particles.kind[:n], ids).values
+        total = np.empty_like(mine)
+        self.comm.Allreduce(mine, total, op=MPI.SUM)
+        twice = self.comm.allreduce(int(ids.size - np.unique(ids).size))
+        if twice or not np.array_equal(total, self.fingerprint.values):
+            raise ParticlesLost(f"step {self.step_count}: the particles of all ranks "
+                                f"{total.tolist()} are not those of the start "
+                                f"{self.fingerprint.values.tolist()} (fluid, wall, dummy, "
+                                f"sum of ids, sum of squares), {twice} held twice")
+
+    # ------------------------------------------------------------ the step
+    def step(self, dt: float) -> StepInfo:
+        """One step of :func:`mpsflow.step.step` on this rank's particles and halo."""
+        m = self.model
+        x = self.exchange
+        rebuilds = int(self.update_neighbors())
+        s = self.state
+        explicit_forces(m, s)
+        predict(m, s, dt)
+        x.refresh(s.particles.pos, s.particles.vel)
+        if m.collision_distance is not None:
+            collide(m, s, dt)
+            x.refresh(s.particles.pos, s.particles.vel)
+        rebuilds += int(self.update_neighbors())
+        s = self.state
+        p = s.particles
+        number_density(m, s)
+        x.refresh(p.number_density)
+        detect_free_surface(m, s)
+        solve = solve_pressure(m, s, dt)
+        x.refresh(p.pressure)
+        correct(m, s, dt)
+        x.refresh(p.pos, p.vel)
+        if m.shifting.active:
+            shift(m, s, dt)
+            x.refresh(p.pos)
+        self.time = s.time = s.time + dt
+        self.step_count = s.step = s.step + 1
+        if np.any(m.period > 0.0):
+            wrap_periodic(p.pos, m.lower, m.period)
+        self.check_particles()
+        surface = self.comm.allreduce(int(np.count_nonzero(p.free_surface[:self.n_owned])))
+        return StepInfo(dt, solve, rebuilds, surface)
+
+    def next_dt(self, t_target: float) -> float:
+        """The serial run's step: the stable step of all particles (the halo holds
+        copies, so the smallest of the ranks' is the serial one), landing on
+        ``t_target``."""
+        from mpi4py import MPI
+
+        sc = self.schedule
+        dt = sc.dt
+        if dt is None:
+            dt = self.comm.allreduce(stable_dt(self.model, self.state, sc.cfl, sc.dt_max),
+                                     op=MPI.MIN)
+        return landing_dt(dt, t_target - self.time)
+
+    def advance(self, t_target: float) -> StepInfo:
+        """One step towards ``t_target``, landing on it exactly when close."""
+        info = self.step(self.next_dt(t_target))
+        if abs(self.time - t_target) <= 1e-9 * max(1.0, abs(t_target)):
+            self.time = self.state.time = t_target
+        return info
+
+    def run(self, end_time: float | None = None, writer=None, on_step=None) -> int:
+        """Run to ``end_time`` (default: the case's) with the serial run's steps, which
+        land on every output time; ``writer(self, index)`` writes output ``index``
+        (the first at the start), ``on_step(self, info)`` follows every step.  Returns
+        the steps taken."""
+        sc = self.schedule
+        end = sc.end_time if end_time is None else min(end_time, sc.end_time)
+        eps = 1e-9 * max(1.0, end)
+        count = 0
+        if writer is not None:
+            writer(self, count)
+        next_output = following(self.time, sc.output_interval, sc.start_time, sc.end_time)
+        steps = 0
+        while self.time < end - eps:
+            info = self.advance(min(next_output, sc.end_time))
+            steps += 1
+            if on_step is not None:
+                on_step(self, info)
+            if self.time >= next_output - eps:
+                count += 1
+                if writer is not None:
+                    writer(self, count)
+                next_output = following(self.time, sc.output_interval, sc.start_time,
+                                        sc.end_time)
+        return steps
+
+    # ------------------------------------------------------------ results
+    def gather(self) -> dict[str, np.ndarray] | None:
+        """On rank 0 every particle's arrays in id order (the serial run's order); None
+        on the other ranks."""
+        parts = self.comm.gather(self.owned(), root=0)
+        if self.rank != 0:
+            return None
+        every = {k: np.concatenate([q[k] for q in parts]) for k in parts[0]}
+        order = np.argsort(every["id"], kind="stable")
+        return {k: v[order] for k, v in every.items()}
+
+    def point_arrays(self) -> dict[str, np.ndarray]:
+        """The point arrays of this rank's piece of an output: the serial output's, the
+        global ``id`` included, and the ``rank``."""
+        p = self.state.particles
+        n = self.n_owned
+        return {"id": self.ids[:n], "velocity": p.vel[:n], "pressure": p.pressure[:n],
+                "number_density": p.number_density[:n],
+                "kind": p.kind[:n].astype(np.int32), "tag": p.tag[:n],
+                "free_surface": p.free_surface[:n].astype(np.int8),
+                "lost": np.zeros(n, dtype=np.int8),
+                "rank": np.full(n, self.rank, dtype=np.int32)}
+

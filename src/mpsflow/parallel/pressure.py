@@ -1,0 +1,73 @@
+"""The pressure solve of a distributed run: one PETSc matrix over all ranks.
+
+Every rank assembles the pressure equation over its owned and halo particles with the
+serial stage (:func:`mpsflow.stages.pressure.solve_pressure`), which hands it to this
+solver: the owned rows (the first ones: owned particles come first) are kept, their
+columns renumbered to global rows (a halo column becomes its owner's global row) and
+given to :func:`mpsflow.solvers.petsc.assemble` as this rank's rows of an MPIAIJ
+matrix.  Conjugate gradients preconditioned by GAMG then solve it with the serial
+solver's settings (:class:`~mpsflow.solvers.petsc.PetscCG`): the unpreconditioned
+residual test ``|r| <= tolerance |b|``, warm start from the previous pressure, a new
+preconditioner every solve.  The values returned at the halo rows are the warm start;
+the caller refreshes them from their owners.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..solvers.info import SolveInfo
+from ..solvers.petsc import PetscCG, assemble
+
+
+class DistributedPetscCG(PetscCG):
+    """:class:`PetscCG` over the ranks of ``comm`` (an mpi4py communicator).
+
+    :meth:`set_rows` says, after every change of the particles a rank holds, which
+    local rows it owns and the global row of every local row."""
+
+    name = "petsc-mpi"
+
+    def __init__(self, comm, tolerance: float, max_iterations: int):
+        super().__init__(tolerance, max_iterations)
+        self.comm = self.PETSc.Comm(comm)
+        self.global_rows = np.zeros(0, dtype=np.int64)
+        self.owned_rows = 0
+        self.n_global = 0
+
+    def set_rows(self, global_rows: np.ndarray, owned_rows: int, n_global: int) -> None:
+        """``global_rows[i]``: the global row of local row ``i``; the first
+        ``owned_rows`` local rows are this rank's, numbered consecutively."""
+        self.global_rows = np.asarray(global_rows, dtype=np.int64)
+        self.owned_rows = int(owned_rows)
+        self.n_global = int(n_global)
+
+    def solve(self, A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray):
+        PETSc = self.PETSc
+        k = self.owned_rows
+        A = sp.csr_matrix(A)
+        own = sp.csr_matrix((A.data[:A.indptr[k]], self.global_rows[A.indices[:A.indptr[k]]],
+                             A.indptr[:k + 1]), shape=(k, self.n_global))
+        own.sort_indices()
+        bb = np.ascontiguousarray(b[:k], dtype=np.float64)
+        x = np.array(x0, dtype=np.float64, copy=True)
+        bnorm = float(np.sqrt(self.comm.tompi4py().allreduce(float(bb @ bb))))
+        if bnorm == 0.0:
+            return np.zeros_like(x), SolveInfo(0, 0.0, True)
+        M = assemble(own.indptr, own.indices, own.data, self.n_global, comm=self.comm)
+        xk = x[:k].copy()
+        size = (k, self.n_global)
+        pb = PETSc.Vec().createWithArray(bb, size=size, comm=self.comm)
+        px = PETSc.Vec().createWithArray(xk, size=size, comm=self.comm)
+        iterations, ok = self._run(M, pb, px, bnorm, True)
+        r = pb.duplicate()
+        M.mult(px, r)
+        r.axpy(-1.0, pb)
+        residual = r.norm() / bnorm
+        x[:k] = xk
+        for obj in (self._ksp, M, pb, px, r):
+            obj.destroy()
+        self._ksp = None
+        self.setups += 1
+        return x, SolveInfo(int(iterations), float(residual), bool(ok), True)
