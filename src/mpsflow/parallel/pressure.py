@@ -10,6 +10,13 @@ solver's settings (:class:`~mpsflow.solvers.petsc.PetscCG`): the unpreconditione
 residual test ``|r| <= tolerance |b|``, warm start from the previous pressure, a new
 preconditioner every solve.  The values returned at the halo rows are the warm start;
 the caller refreshes them from their owners.
+
+Repeatable to the bit: GAMG forms its coarse matrices with ``MatPtAP``, whose default
+algorithm adds the contributions of other ranks in the order their messages arrive,
+so two runs on 4 ranks differed at round-off from the first solve on.  The
+``allatonce`` algorithm reduces them in a fixed order, and is chosen here
+(``-matptap_via allatonce``, set while this solver sets up: the serial matrices'
+``MatPtAP`` has no such algorithm) unless ``PETSC_OPTIONS`` names another.
 """
 
 from __future__ import annotations
@@ -31,6 +38,9 @@ class DistributedPetscCG(PetscCG):
 
     def __init__(self, comm, tolerance: float, max_iterations: int):
         super().__init__(tolerance, max_iterations)
+        options = self.PETSc.Options()
+        # only while this solver sets up: the serial matrices' PtAP has no allatonce
+        self._ptap = comm.Get_size() > 1 and not options.hasName("matptap_via")
         self.comm = self.PETSc.Comm(comm)
         self.global_rows = np.zeros(0, dtype=np.int64)
         self.owned_rows = 0
@@ -60,7 +70,14 @@ class DistributedPetscCG(PetscCG):
         size = (k, self.n_global)
         pb = PETSc.Vec().createWithArray(bb, size=size, comm=self.comm)
         px = PETSc.Vec().createWithArray(xk, size=size, comm=self.comm)
-        iterations, ok = self._run(M, pb, px, bnorm, True)
+        options = PETSc.Options()
+        if self._ptap:
+            options["matptap_via"] = "allatonce"
+        try:
+            iterations, ok = self._run(M, pb, px, bnorm, True)
+        finally:
+            if self._ptap:
+                options.delValue("matptap_via")
         r = pb.duplicate()
         M.mult(px, r)
         r.axpy(-1.0, pb)

@@ -1,0 +1,105 @@
+"""The distributed engine on one rank (mpi4py's ``COMM_SELF``): what needs no second
+process.  The runs on 2 and 4 ranks are tests/mpi/, started by ``mpiexec`` (.ci/run).
+Skipped where mpi4py or petsc4py cannot be imported (scripts/install-petsc.sh)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from mpsflow import config
+from mpsflow.errors import ParameterError
+from mpsflow.parallel.partition import rcb
+from mpsflow.simulation import Simulation
+from mpsflow.solvers import petsc as petsc_mod
+
+try:
+    from mpi4py import MPI
+except ImportError:  # pragma: no cover - where the engine is not installed
+    MPI = None
+
+pytestmark = pytest.mark.skipif(
+    MPI is None or not petsc_mod.available(),
+    reason="mpi4py or petsc4py is not importable (install them with scripts/install-petsc.sh)")
+
+D0 = 0.146 / 16  # 1,100 particles: a run of a few dozen steps in seconds
+
+
+def case(**over):
+    over = {"particle_distance": D0, "threads": 1,
+            "solver": {"method": "petsc", "tolerance": 1e-10}, **over}
+    c, params = config.load_case("dam-break", over)
+    return params, config.build_setup(c, params)
+
+
+def test_importing_the_engine_does_not_import_mpi4py_or_petsc4py():
+    code = ("import sys, mpsflow, mpsflow.parallel.exchange, mpsflow.parallel.distributed, "
+            "mpsflow.parallel.pressure; print('mpi4py' in sys.modules, "
+            "'petsc4py' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.split() == ["False", "False"]
+
+
+def test_neighbour_ranks_are_symmetric_and_touch():
+    from mpsflow.parallel.exchange import neighbour_ranks
+
+    rng = np.random.default_rng(3)
+    part = rcb(rng.random((4000, 2)), 0.05, 8)
+    near = {r: neighbour_ranks(part, r) for r in range(8)}
+    for r, others in near.items():
+        assert r not in others and others == sorted(others)
+        assert all(r in near[o] for o in others)
+        assert others  # 8 boxes tiling a square: every box has a neighbour
+
+
+def test_on_one_rank_migration_keeps_everything_in_id_order_and_there_is_no_halo():
+    from mpsflow.parallel.exchange import Exchange
+
+    rng = np.random.default_rng(1)
+    pos = rng.random((50, 2))
+    ex = Exchange(MPI.COMM_SELF, rcb(pos, 0.2, 1))
+    ids = rng.permutation(50)
+    owned = ex.migrate({"pos": pos, "id": ids})
+    assert np.array_equal(owned["id"], np.arange(50))
+    assert np.array_equal(owned["pos"], pos[np.argsort(ids)])
+    local = ex.build_halo(owned)
+    assert local["pos"].shape == (50, 2) and ex.neighbours == []
+    ex.refresh(local["pos"])  # nothing to do, no message
+    assert ex.counters() == (0, 0)
+
+
+def test_one_rank_is_the_serial_run_on_petsc():
+    from mpsflow.parallel.distributed import DistributedRun
+
+    params, setup = case()
+    run = DistributedRun(params, setup, MPI.COMM_SELF)
+    sim = Simulation(*case())
+    for _ in range(15):
+        run.advance(params.end_time)
+        sim.advance(params.end_time)
+    got = run.gather()
+    assert np.array_equal(got["id"], np.arange(sim.particles.n))
+    assert run.step_count == sim.state.step and run.time == sim.time
+    np.testing.assert_allclose(got["pos"], sim.particles.pos, rtol=0, atol=1e-9 * D0)
+    np.testing.assert_allclose(got["pressure"], sim.particles.pressure, rtol=0, atol=1e-6)
+
+
+def test_lost_particles_are_caught():
+    from mpsflow.parallel.distributed import DistributedRun, ParticlesLost
+
+    run = DistributedRun(*case(), MPI.COMM_SELF)
+    run.ids[0] = run.ids[1]  # one particle twice, another gone
+    with pytest.raises(ParticlesLost, match="held twice"):
+        run.check_particles()
+
+
+def test_what_is_not_distributed_is_a_one_line_parameter_error():
+    from mpsflow.parallel.distributed import DistributedRun
+
+    with pytest.raises(ParameterError, match="turbulence") as err:
+        DistributedRun(*case(turbulence="sps"), MPI.COMM_SELF)
+    assert "\n" not in str(err.value)
