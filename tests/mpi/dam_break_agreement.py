@@ -26,7 +26,7 @@ from mpsflow.simulation import Simulation
 
 CASES = {  # name: (overrides, end time in s or None, steps or None)
     "dam-break": ({"particle_distance": 0.146 / 20}, 0.05, None),
-    "dam-break-3d": ({"particle_distance": 0.146 / 8}, None, 20),
+    "dam-break-3d": ({}, None, 20),  # the default d0 = L/10: 13,120 particles
 }
 
 
