@@ -26,7 +26,9 @@ from mpsflow.simulation import Simulation
 
 CASES = {  # name: (overrides, end time in s or None, steps or None)
     "dam-break": ({"particle_distance": 0.146 / 20}, 0.05, None),
-    "dam-break-3d": ({}, None, 20),  # the default d0 = L/10: 13,120 particles
+    # the default d0 = L/10: 13,120 particles; 20 steps of the stable step (the case's
+    # end, T = 1, comes after 12)
+    "dam-break-3d": ({"end_time": 1.0}, None, 20),
 }
 
 

@@ -238,6 +238,9 @@ class DistributedRun:
 
     def advance(self, t_target: float) -> StepInfo:
         """One step towards ``t_target``, landing on it exactly when close."""
+        if not t_target > self.time:
+            raise ValueError(f"advance: target time {t_target:.6g} s is not after the "
+                             f"current time {self.time:.6g} s")
         info = self.step(self.next_dt(t_target))
         if abs(self.time - t_target) <= 1e-9 * max(1.0, abs(t_target)):
             self.time = self.state.time = t_target
