@@ -103,3 +103,60 @@ def test_what_is_not_distributed_is_a_one_line_parameter_error():
     with pytest.raises(ParameterError, match="turbulence") as err:
         DistributedRun(*case(turbulence="sps"), MPI.COMM_SELF)
     assert "\n" not in str(err.value)
+
+
+class ManyRanks:
+    """A communicator that claims more ranks than the hydrostatic case has cells (its 696
+    particles fill 8 x 8 cells): the partition
+    fails before any message is sent."""
+
+    def Get_size(self):
+        return 200
+
+    def Get_rank(self):
+        return 0
+
+
+def run_cli(monkeypatch, capsys, tmp_path, *extra):
+    from mpsflow.cli import main
+
+    monkeypatch.setenv("OMPI_COMM_WORLD_SIZE", "200")  # as under mpiexec -n 200
+    monkeypatch.setenv("OMPI_COMM_WORLD_RANK", "0")
+    code = main(["run", "hydrostatic", "--quiet", "--end-time", "0.01", "--out",
+                 str(tmp_path / "o"), *extra])
+    out, err = capsys.readouterr()
+    return code, out, err.splitlines()
+
+
+def test_more_ranks_than_cells_is_exit_2_and_one_line(monkeypatch, capsys, tmp_path):
+    from mpsflow.parallel import distributed
+
+    monkeypatch.setattr(distributed, "world", ManyRanks)
+    code, out, lines = run_cli(monkeypatch, capsys, tmp_path)
+    assert code == 2 and out == "" and len(lines) == 1, lines
+    assert lines[0].startswith("mpsflow: error: cannot split the particles into 200 ranks")
+
+
+def test_missing_petsc4py_or_mpi4py_is_exit_2_and_one_line(monkeypatch, capsys, tmp_path):
+    from mpsflow.parallel import distributed
+
+    monkeypatch.setattr(distributed, "world", ManyRanks)
+    monkeypatch.setitem(sys.modules, "petsc4py", None)
+    monkeypatch.setattr(petsc_mod, "_PETSC", None)
+    monkeypatch.setattr(petsc_mod, "_FAILURE", None)
+    code, out, lines = run_cli(monkeypatch, capsys, tmp_path)
+    assert code == 2 and len(lines) == 1 and "needs petsc4py" in lines[0], lines
+    monkeypatch.undo()
+    monkeypatch.setitem(sys.modules, "mpi4py", None)
+    code, out, lines = run_cli(monkeypatch, capsys, tmp_path)
+    assert code == 2 and len(lines) == 1 and "needs mpi4py" in lines[0], lines
+
+
+def test_other_ranks_print_nothing(monkeypatch, capsys, tmp_path):
+    monkeypatch.setitem(sys.modules, "mpi4py", None)
+    monkeypatch.setenv("OMPI_COMM_WORLD_RANK", "3")
+    from mpsflow.cli import main
+
+    monkeypatch.setenv("OMPI_COMM_WORLD_SIZE", "4")
+    code = main(["run", "hydrostatic", "--quiet", "--out", str(tmp_path / "o")])
+    assert code == 2 and capsys.readouterr().err == ""

@@ -33,7 +33,8 @@ from .config import (
 
 PROG = "mpsflow"
 # files a run writes; --overwrite removes these (and nothing else) from the output folder
-OUTPUT_PATTERNS = ("parameters.json", "summary.json", "*.pvd", "*.vtu", "checkpoint_*.h5",
+OUTPUT_PATTERNS = ("parameters.json", "summary.json", "*.pvd", "*.vtu", "*.pvtu",
+                   "checkpoint_*.h5",
                    "failed_*.vtu", "probes/*.csv", "jet_*.csv", "jet_*.json",
                    ".*.tmp")
 
@@ -207,6 +208,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("runs") / run_name
     check_output_folder(out, args.overwrite)
     setup = build_setup(case, params)
+    from .parallel.run import launched_ranks
+
+    if launched_ranks() > 1:  # under mpiexec: the distributed run (mpsflow.parallel)
+        from .parallel.run import run_distributed
+
+        return run_distributed(params, setup, out, prepare_output_folder, args.quiet)
     from .simulation import Simulation
 
     sim = Simulation(params, setup, out)  # writes nothing yet; a bad part fails here
@@ -231,6 +238,11 @@ def say_if_compiling(quiet: bool) -> None:
 
 
 def _resume(args: argparse.Namespace) -> int:
+    from .parallel.run import launched_ranks
+
+    if launched_ranks() > 1:
+        raise CommandError("--resume continues a run on one rank; a run on several MPI "
+                           "ranks cannot be resumed yet")
     if args.case or args.set or args.out or args.overwrite:
         raise CommandError("--resume DIR continues the run in DIR; CASE, --set, --out and"
                            " --overwrite cannot be combined with it")
@@ -320,6 +332,10 @@ def print_summary(summary: dict, wall: float, out: Path) -> None:
 
 
 def _fail(message: str) -> None:
+    from .parallel.run import launched_rank
+
+    if launched_rank() > 0:  # under mpiexec every rank finds the same; rank 0 says it
+        return
     print(f"{PROG}: error: " + " ".join(str(message).split()), file=sys.stderr)
 
 

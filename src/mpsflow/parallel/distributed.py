@@ -109,7 +109,12 @@ class DistributedRun:
 
     def __init__(self, params: Parameters, setup: CaseSetup, comm=None):
         self.comm = world() if comm is None else comm
-        petsc("a run on several MPI ranks")  # one-line ParameterError without petsc4py
+        try:
+            petsc()
+        except ParameterError:
+            raise ParameterError("a run on several MPI ranks needs petsc4py, which cannot "
+                                 "be imported; install PETSc and petsc4py with "
+                                 "scripts/install-petsc.sh, or run on one rank") from None
         self.rank = self.comm.Get_rank()
         parts = build(params, setup)
         self.params = params
