@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# The distributed engine's checks under MPI, on 2 and 4 ranks (4 oversubscribed where
+# the machine has fewer cores), each under a time limit so that a hang is a failure:
+# agreement with the serial run in 2D and 3D, repeatability, the command's output, and
+# the abort of every rank when one fails.  Run from the repository root.
+set -euo pipefail
+MPIEXEC=(mpiexec --oversubscribe)
+if [ "$(id -u)" = 0 ]; then MPIEXEC+=(--allow-run-as-root); fi
+LIMIT=${MPI_TEST_LIMIT:-900}
+for n in 2 4; do
+    timeout "$LIMIT" "${MPIEXEC[@]}" -n "$n" python tests/mpi/dam_break_agreement.py
+    timeout "$LIMIT" "${MPIEXEC[@]}" -n "$n" python tests/mpi/dam_break_agreement.py \
+        --case dam-break-3d
+done
+timeout "$LIMIT" "${MPIEXEC[@]}" -n 2 python tests/mpi/cli_run.py
+log=$(mktemp)
+set +e
+timeout 300 "${MPIEXEC[@]}" -n 2 python tests/mpi/abort.py >"$log" 2>&1
+status=$?
+set -e
+if [ "$status" = 0 ] || [ "$status" = 124 ] || ! grep -q "mpsflow: rank 1: RuntimeError" "$log"; then
+    cat "$log"
+    echo "tests/mpi: a failing rank did not stop all ranks (exit status $status)" >&2
+    exit 1
+fi
+rm -f "$log"
+echo "tests/mpi: a failing rank stopped all ranks (exit status $status)"
