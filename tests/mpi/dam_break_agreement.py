@@ -32,16 +32,18 @@ CASES = {  # name: (overrides, end time in s or None, steps or None)
 }
 
 
-def parameters(name: str):
+def parameters(name: str, d0: float | None = None):
     overrides, _, _ = CASES[name]
+    if d0 is not None:
+        overrides = {**overrides, "particle_distance": d0}
     over = {**overrides, "threads": 1,
             "solver": {"method": "petsc", "tolerance": 1e-10}}
     case, params = config.load_case(name, over)
     return params, config.build_setup(case, params)
 
 
-def distributed(name: str, comm):
-    params, setup = parameters(name)
+def distributed(name: str, comm, d0: float | None = None):
+    params, setup = parameters(name, d0)
     _, end, steps = CASES[name]
     run = DistributedRun(params, setup, comm)
     traffic = []
@@ -58,8 +60,8 @@ def distributed(name: str, comm):
     return run, np.array(traffic), time.perf_counter() - t0
 
 
-def serial(name: str):
-    params, setup = parameters(name)
+def serial(name: str, d0: float | None = None):
+    params, setup = parameters(name, d0)
     _, end, steps = CASES[name]
     sim = Simulation(params, setup)
     if steps is None:
@@ -73,16 +75,21 @@ def serial(name: str):
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--case", default="dam-break", choices=sorted(CASES))
+    ap.add_argument("--particle-distance", type=float, metavar="D0",
+                    help="the spacing d0 in m (default: the table above)")
     args = ap.parse_args()
+    d0 = args.particle_distance
     comm = MPI.COMM_WORLD
-    first, traffic, seconds = distributed(args.case, comm)
+    first, traffic, seconds = distributed(args.case, comm, d0)
     a = first.gather()
-    again = distributed(args.case, comm)[0].gather()
+    again = distributed(args.case, comm, d0)[0].gather()
     messages = comm.allreduce(traffic[:, 0].sum()) / max(len(traffic), 1)
     nbytes = comm.allreduce(traffic[:, 1].sum()) / max(len(traffic), 1)
     if comm.Get_rank() != 0:
         return 0
-    sim = serial(args.case)
+    t0 = time.perf_counter()
+    sim = serial(args.case, d0)
+    serial_seconds = time.perf_counter() - t0
     p = sim.particles
     params = sim.params
     d0 = params.particle_distance
@@ -93,7 +100,8 @@ def main() -> int:
     same = all(np.array_equal(a[k], again[k]) for k in a)
     print(f"{args.case} on {comm.Get_size()} ranks: {p.n} particles, "
           f"{sim.state.step} steps (distributed {first.step_count}, "
-          f"{first.rebuilds} rebuilds), {seconds:.1f} s; max |dx| = {dpos:.3g} d0, "
+          f"{first.rebuilds} rebuilds), {seconds:.1f} s (serial {serial_seconds:.1f} s); "
+          f"max |dx| = {dpos:.3g} d0, "
           f"max |dp| = {dp:.3g} rho g H; repeat identical: {same}; per step "
           f"{messages:.1f} messages, {nbytes / 1e3:.1f} kB (all ranks)")
     assert sim.state.step == first.step_count, "step counts differ"
