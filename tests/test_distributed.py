@@ -160,3 +160,13 @@ def test_other_ranks_print_nothing(monkeypatch, capsys, tmp_path):
     monkeypatch.setenv("OMPI_COMM_WORLD_SIZE", "4")
     code = main(["run", "hydrostatic", "--quiet", "--out", str(tmp_path / "o")])
     assert code == 2 and capsys.readouterr().err == ""
+
+
+def test_a_pressure_solve_that_does_not_converge_stops_the_run():
+    from mpsflow.health import SimulationError
+    from mpsflow.parallel.distributed import DistributedRun
+
+    params, setup = case(solver={"method": "petsc", "tolerance": 1e-10, "max_iterations": 2})
+    run = DistributedRun(params, setup, MPI.COMM_SELF)
+    with pytest.raises(SimulationError, match="did not converge in 2 iterations"):
+        run.advance(params.end_time)

@@ -23,7 +23,8 @@ particle of any rank has moved more than ``skin / 2`` (the serial test, made
 collective); at a rebuild the particles migrate to their owners and the halo is built
 anew.  The pressure equation is solved by :class:`.pressure.DistributedPetscCG`, the
 time step is the smallest over the ranks, and the particle count by kind and the set
-of particle ids are checked after every step (:class:`ParticlesLost`).
+of particle ids are checked after every step (:class:`ParticlesLost`), as are finite
+values and the solver's convergence (:meth:`DistributedRun.check_health`).
 
 Not distributed (a one-line :class:`~mpsflow.errors.ParameterError`): moving walls,
 velocity zones and the SPS closure (its stress at a neighbour is computed within the
@@ -39,6 +40,7 @@ import numpy as np
 from ..build import build
 from ..cases import CaseSetup
 from ..errors import ParameterError
+from ..health import SimulationError
 from ..neighbors import max_displacement_sq, wrap_periodic
 from ..params import Parameters
 from ..particles import KIND_NAMES, Particles
@@ -249,7 +251,24 @@ class DistributedRun:
         info = self.step(self.next_dt(t_target))
         if abs(self.time - t_target) <= 1e-9 * max(1.0, abs(t_target)):
             self.time = self.state.time = t_target
+        self.check_health(info)
         return info
+
+    def check_health(self, info: StepInfo) -> None:
+        """The serial run's stops that need no output folder, on all ranks at once:
+        :class:`~mpsflow.health.SimulationError` for non-finite values at any rank's
+        particles, or a pressure solve that did not converge (PETSc's verdict, the same
+        on every rank)."""
+        n = self.n_owned
+        p = self.state.particles
+        finite = all(np.isfinite(a[:n]).all() for a in (p.pos, p.vel, p.pressure))
+        where = f"step {self.step_count}, t = {self.time:.6g} s"
+        if self.exchange.any(not finite):
+            raise SimulationError(f"{where}: non-finite positions, velocities or pressures")
+        if not info.solve.converged:
+            raise SimulationError(f"{where}: the pressure solve did not converge in "
+                                  f"{info.solve.iterations} iterations (relative residual "
+                                  f"{info.solve.residual:.3g})")
 
     def run(self, end_time: float | None = None, writer=None, on_step=None) -> int:
         """Run to ``end_time`` (default: the case's) with the serial run's steps, which

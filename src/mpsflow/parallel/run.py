@@ -8,7 +8,9 @@ folder as that of a serial run (particles in ``id`` order).
 
 Errors: bad input found before the run starts (a case that cannot be split into the
 ranks, what the distributed step does not support, petsc4py or mpi4py missing) is the
-same on every rank, so rank 0 prints its one line and every rank returns 2.  A failure
+same on every rank, so rank 0 prints its one line and every rank returns 2; so is a
+stop by a health check (non-finite values, a pressure solve that did not converge), exit
+status 3 as in a serial run, without the serial run's checkpoint.  A failure
 during the run on any rank prints one line naming the rank and aborts all ranks
 (``MPI_Abort``), so none waits forever on a message that will not come.
 """
@@ -25,6 +27,7 @@ import numpy as np
 
 from .._version import __version__
 from ..errors import ParameterError
+from ..health import SimulationError
 from ..io.atomic import atomic_write_text
 from ..io.vtk import PvdSeries, write_pvtu, write_vtu
 from .partition import PartitionError
@@ -136,6 +139,10 @@ def run_distributed(params, setup, out: Path, prepare, quiet: bool) -> int:
         steps = run.run(writer=writer, on_step=after)
         wall = time.perf_counter() - t0
         total = comm.allreduce(traffic)  # NumPy arrays: summed element by element
+    except SimulationError as exc:  # found by every rank at once (check_health)
+        if rank == 0:
+            print(f"{PROG}: run stopped by a health check at {exc}", file=sys.stderr)
+        return 3
     except Exception as exc:  # one rank failing stops them all
         abort(comm, exc)
     if rank == 0:
