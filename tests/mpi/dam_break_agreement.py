@@ -32,18 +32,19 @@ CASES = {  # name: (overrides, end time in s or None, steps or None)
 }
 
 
-def parameters(name: str, d0: float | None = None):
+def parameters(name: str, d0: float | None = None, sets: tuple[str, ...] = ()):
     overrides, _, _ = CASES[name]
     if d0 is not None:
         overrides = {**overrides, "particle_distance": d0}
     over = {**overrides, "threads": 1,
-            "solver": {"method": "petsc", "tolerance": 1e-10}}
+            "solver": {"method": "petsc", "tolerance": 1e-10},
+            **config.overrides_tree(sets)}
     case, params = config.load_case(name, over)
     return params, config.build_setup(case, params)
 
 
-def distributed(name: str, comm, d0: float | None = None):
-    params, setup = parameters(name, d0)
+def distributed(name: str, comm, d0: float | None = None, sets: tuple[str, ...] = ()):
+    params, setup = parameters(name, d0, sets)
     _, end, steps = CASES[name]
     run = DistributedRun(params, setup, comm)
     traffic = []
@@ -60,8 +61,8 @@ def distributed(name: str, comm, d0: float | None = None):
     return run, np.array(traffic), time.perf_counter() - t0
 
 
-def serial(name: str, d0: float | None = None):
-    params, setup = parameters(name, d0)
+def serial(name: str, d0: float | None = None, sets: tuple[str, ...] = ()):
+    params, setup = parameters(name, d0, sets)
     _, end, steps = CASES[name]
     sim = Simulation(params, setup)
     if steps is None:
@@ -77,18 +78,22 @@ def main() -> int:
     ap.add_argument("--case", default="dam-break", choices=sorted(CASES))
     ap.add_argument("--particle-distance", type=float, metavar="D0",
                     help="the spacing d0 in m (default: the table above)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a parameter of both runs, as mpsflow run --set (repeatable; "
+                    "not solver.*, which this script sets)")
     args = ap.parse_args()
     d0 = args.particle_distance
+    sets = tuple(args.set)
     comm = MPI.COMM_WORLD
-    first, traffic, seconds = distributed(args.case, comm, d0)
+    first, traffic, seconds = distributed(args.case, comm, d0, sets)
     a = first.gather()
-    again = distributed(args.case, comm, d0)[0].gather()
+    again = distributed(args.case, comm, d0, sets)[0].gather()
     messages = comm.allreduce(traffic[:, 0].sum()) / max(len(traffic), 1)
     nbytes = comm.allreduce(traffic[:, 1].sum()) / max(len(traffic), 1)
     if comm.Get_rank() != 0:
         return 0
     t0 = time.perf_counter()
-    sim = serial(args.case, d0)
+    sim = serial(args.case, d0, sets)
     serial_seconds = time.perf_counter() - t0
     p = sim.particles
     params = sim.params
@@ -98,7 +103,7 @@ def main() -> int:
     dpos = float(np.abs(a["pos"] - p.pos).max()) / d0
     dp = float(np.abs(a["pressure"] - p.pressure).max()) / rho_g_h
     same = all(np.array_equal(a[k], again[k]) for k in a)
-    print(f"{args.case} on {comm.Get_size()} ranks: {p.n} particles, "
+    print(f"{args.case} {' '.join(sets)} on {comm.Get_size()} ranks: {p.n} particles, "
           f"{sim.state.step} steps (distributed {first.step_count}, "
           f"{first.rebuilds} rebuilds), {seconds:.1f} s (serial {serial_seconds:.1f} s); "
           f"max |dx| = {dpos:.3g} d0, "
