@@ -12,7 +12,6 @@ not support is exit status 2 on every rank.  A failure on any rank aborts all of
 
 from __future__ import annotations
 
-import sys
 import tempfile
 from pathlib import Path
 
@@ -21,6 +20,7 @@ from mpi4py import MPI
 
 import mpsflow
 from mpsflow.cli import main
+from mpsflow.parallel.run import abort
 
 D0 = 0.146 / 16
 SETS = ["--set", f"particle_distance={D0}", "--set", "solver.method=petsc",
@@ -65,7 +65,5 @@ def check() -> None:
 if __name__ == "__main__":
     try:
         check()
-    except BaseException as exc:  # a failure on one rank stops them all
-        print(f"rank {MPI.COMM_WORLD.Get_rank()}: {type(exc).__name__}: {exc}",
-              file=sys.stderr, flush=True)
-        MPI.COMM_WORLD.Abort(1)
+    except Exception as exc:  # a failure on one rank stops them all
+        abort(MPI.COMM_WORLD, exc)

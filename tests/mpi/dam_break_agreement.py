@@ -22,6 +22,7 @@ from mpi4py import MPI
 
 from mpsflow import config
 from mpsflow.parallel.distributed import DistributedRun
+from mpsflow.parallel.run import abort
 from mpsflow.simulation import Simulation
 
 CASES = {  # name: (overrides, end time in s or None, steps or None)
@@ -119,9 +120,5 @@ def main() -> int:
 if __name__ == "__main__":
     try:
         sys.exit(main())
-    except BaseException as exc:  # a failure on one rank stops them all
-        if isinstance(exc, SystemExit) and not exc.code:
-            raise
-        print(f"rank {MPI.COMM_WORLD.Get_rank()}: {type(exc).__name__}: {exc}", file=sys.stderr,
-              flush=True)
-        MPI.COMM_WORLD.Abort(1)
+    except Exception as exc:  # a failure on one rank stops them all
+        abort(MPI.COMM_WORLD, exc)

@@ -120,10 +120,10 @@ class Exchange:
         over owned + halo particles) with the owners' values, in place."""
         from mpi4py import MPI
 
+        for f in fields:  # written through 2D views of them
+            if f.dtype != np.float64 or not f.flags.c_contiguous:
+                raise TypeError(f"refresh takes contiguous float64 fields, not {f.dtype}")
         columns = [f.reshape(f.shape[0], -1) for f in fields]
-        for f in fields:
-            if f.dtype != np.float64:
-                raise TypeError(f"refresh takes float64 fields, not {f.dtype}")
         width = sum(c.shape[1] for c in columns)
         requests = []
         received = {}

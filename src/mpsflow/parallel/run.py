@@ -33,10 +33,10 @@ from ..io.vtk import PvdSeries, write_pvtu, write_vtu
 from .partition import PartitionError
 
 PROG = "mpsflow"
-# set by the MPI launchers (Open MPI, then MPICH's and others' PMI): mpsflow reads them
+# set by the MPI launchers (Open MPI's, then MPICH's and others' PMI): mpsflow reads them
 # to know it runs under mpiexec without importing mpi4py
-_SIZE_VARIABLES = ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_SIZE")
-_RANK_VARIABLES = ("OMPI_COMM_WORLD_RANK", "PMI_RANK", "PMIX_RANK")
+_SIZE_VARIABLES = ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE")
+_RANK_VARIABLES = ("OMPI_COMM_WORLD_RANK", "PMI_RANK")
 
 
 def _from_environment(names: tuple[str, ...], default: int) -> int:
