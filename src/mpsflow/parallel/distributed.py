@@ -26,9 +26,13 @@ time step is the smallest over the ranks, and the particle count by kind and the
 of particle ids are checked after every step (:class:`ParticlesLost`), as are finite
 values and the solver's convergence (:meth:`DistributedRun.check_health`).
 
-Not distributed (a one-line :class:`~mpsflow.errors.ParameterError`): moving walls,
-velocity zones and the SPS closure (its stress at a neighbour is computed within the
-closure's one call).  The partition is the initial one for the whole run.
+Moving walls move the particles of their group that a rank holds (re-attached after
+every migration); velocity zones and the periodic wrap act on each particle by its
+position, so halo copies follow their owners.  Not distributed (a one-line
+:class:`~mpsflow.errors.ParameterError`): the SPS closure (its stress at a neighbour
+is computed within the closure's one call) and zones that keep state per particle (the
+jet's kinematic zone).  The partition is the initial one for the
+whole run.
 """
 
 from __future__ import annotations
@@ -45,6 +49,7 @@ from ..neighbors import max_displacement_sq, wrap_periodic
 from ..params import Parameters
 from ..particles import KIND_NAMES, Particles
 from ..physics.sps import Laminar
+from ..physics.walls import VelocityZone
 from ..simulation import following, landing_dt
 from ..solvers.petsc import petsc
 from ..stages.collide import collide
@@ -80,9 +85,10 @@ def world():
 
 def check_distributable(model) -> None:
     """A :class:`ParameterError` for what the distributed step does not support."""
-    if model.moving_walls or model.velocity_zones:
-        raise ParameterError("a run on several MPI ranks does not support moving walls or "
-                             "velocity zones yet; run it on one rank")
+    if any(type(zone) is not VelocityZone for zone in model.velocity_zones):
+        raise ParameterError("a run on several MPI ranks supports plain velocity zones "
+                             "only (the jet's kinematic zone keeps state per particle); "
+                             "run it on one rank")
     if not isinstance(model.closure, Laminar):
         raise ParameterError("invalid value for 'turbulence': a run on several MPI ranks "
                              "supports turbulence = 'laminar' only; run SPS on one rank")
@@ -157,6 +163,8 @@ class DistributedRun:
                              self.comm.allreduce(owned_rows))
         self.neighbors.update(state.particles.pos, force=True,
                               inner_cutoff=short_radius(self.model))
+        for wall in self.model.moving_walls:  # this rank's copy of the model's walls
+            wall.attach(state.particles)
         self.state = state
 
     def owned(self) -> dict[str, np.ndarray]:
@@ -224,6 +232,8 @@ class DistributedRun:
             x.refresh(p.pos)
         self.time = s.time = s.time + dt
         self.step_count = s.step = s.step + 1
+        for zone in m.velocity_zones:  # by position: the halo copies get the same
+            zone.apply(p, s.time)
         if np.any(m.period > 0.0):
             wrap_periodic(p.pos, m.lower, m.period)
         self.check_particles()

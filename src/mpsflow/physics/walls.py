@@ -25,8 +25,14 @@ class MovingWall:
     _members: np.ndarray | None = field(default=None, repr=False)
 
     def bind(self, particles: Particles) -> None:
-        self._members = np.nonzero(particles.group == self.group)[0]
+        """Take the particles of the group, at rest or at the starting velocity."""
+        self.attach(particles)
         particles.vel[self._members] = self.velocity_at(0.0, particles.dim)
+
+    def attach(self, particles: Particles) -> None:
+        """Move the particles of the group from now on, as they are (a distributed run
+        attaches each rank's walls to the particles it holds after every migration)."""
+        self._members = np.nonzero(particles.group == self.group)[0]
 
     def velocity_at(self, t: float, dim: int) -> np.ndarray:
         v = np.asarray(self.velocity(t), dtype=np.float64)
