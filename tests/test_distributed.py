@@ -98,11 +98,30 @@ def test_lost_particles_are_caught():
 
 
 def test_what_is_not_distributed_is_a_one_line_parameter_error():
+    from types import SimpleNamespace
+
+    from mpsflow.parallel.distributed import check_distributable
+    from mpsflow.physics.sps import Laminar
+
+    stateful_zone = SimpleNamespace(velocity_zones=(object(),), closure=Laminar())
+    with pytest.raises(ParameterError, match="velocity zones only") as err:
+        check_distributable(stateful_zone)
+    assert "\n" not in str(err.value)
+
+
+def test_sps_on_one_rank_is_the_serial_run():
     from mpsflow.parallel.distributed import DistributedRun
 
-    with pytest.raises(ParameterError, match="turbulence") as err:
-        DistributedRun(*case(turbulence="sps"), MPI.COMM_SELF)
-    assert "\n" not in str(err.value)
+    params, setup = case(turbulence="sps")
+    run = DistributedRun(params, setup, MPI.COMM_SELF)
+    sim = Simulation(*case(turbulence="sps"))
+    for _ in range(10):
+        run.advance(params.end_time)
+        sim.advance(params.end_time)
+    np.testing.assert_allclose(run.gather()["pos"], sim.particles.pos, rtol=0,
+                               atol=1e-9 * D0)
+    np.testing.assert_allclose(run.state.eddy_viscosity, sim.state.eddy_viscosity,
+                               rtol=0, atol=1e-12)
 
 
 class ManyRanks:

@@ -6,8 +6,8 @@ Runs the command (``mpsflow.cli.main`` on every rank) twice into two folders and
 asserts: exit status 0; the ``.vtu`` pieces, ``.pvtu`` files and ``particles.pvd`` of
 the two runs are the same bytes; every output read back with ``mpsflow.read_output``
 (particles in id order) agrees with the serial run's output of the same case within
-1e-6 d0 in positions and 1e-4 rho g H in pressure; and a case the distributed step does
-not support is exit status 2 on every rank.  A failure on any rank aborts all of them.
+1e-6 d0 in positions and 1e-4 rho g H in pressure; and a bad parameter is exit status 2 on
+every rank (one line, from rank 0).  A failure on any rank aborts all of them.
 """
 
 from __future__ import annotations
@@ -35,8 +35,8 @@ def check() -> None:
         code = main(["run", "dam-break", "--out", str(root / name), *SETS])
         assert code == 0, f"exit status {code}"
     code = main(["run", "dam-break", "--out", str(root / "c"), *SETS,
-                 "--set", "turbulence=sps"])
-    assert code == 2, f"an SPS run: exit status {code}, not 2"
+                 "--set", "solver.tolerance=2"])
+    assert code == 2, f"a bad parameter: exit status {code}, not 2"
     comm.Barrier()
     if rank != 0:
         return

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The distributed engine's checks under MPI, on 2 and 4 ranks (4 oversubscribed where
 # the machine has fewer cores), each under a time limit so that a hang is a failure:
-# agreement with the serial run in 2D and 3D (and with shifting and the mixed source),
+# agreement with the serial run in 2D and 3D (and with shifting, the mixed source, SPS),
 # of periodic channels with a moving wall, repeatability, the command's output, and
 # the abort of every rank when one fails.  Run from the repository root.
 set -euo pipefail
@@ -13,9 +13,11 @@ for n in 2 4; do
     timeout "$LIMIT" "${MPIEXEC[@]}" -n "$n" python tests/mpi/dam_break_agreement.py \
         --case dam-break-3d
 done
-# the stages that are off by default: shifting, the mixed source
+# what is off by default: shifting, the mixed source, the SPS closure
 timeout "$LIMIT" "${MPIEXEC[@]}" -n 4 python tests/mpi/dam_break_agreement.py \
     --set shifting=lind --set pressure_source=mixed
+timeout "$LIMIT" "${MPIEXEC[@]}" -n 4 python tests/mpi/dam_break_agreement.py \
+    --set turbulence=sps --set pressure_gradient=stabilized
 # periodic channels, one with a moving wall, on an odd number of ranks
 timeout "$LIMIT" "${MPIEXEC[@]}" -n 3 python tests/mpi/channel_agreement.py
 timeout "$LIMIT" "${MPIEXEC[@]}" -n 2 python tests/mpi/cli_run.py

@@ -29,15 +29,15 @@ values and the solver's convergence (:meth:`DistributedRun.check_health`).
 Moving walls move the particles of their group that a rank holds (re-attached after
 every migration); velocity zones and the periodic wrap act on each particle by its
 position, so halo copies follow their owners.  Not distributed (a one-line
-:class:`~mpsflow.errors.ParameterError`): the SPS closure (its stress at a neighbour
-is computed within the closure's one call) and zones that keep state per particle (the
-jet's kinematic zone).  The partition is the initial one for the
-whole run.
+:class:`~mpsflow.errors.ParameterError`): zones that keep state per particle (the
+jet's kinematic zone).  The SPS closure reads the velocity gradient and the stress at
+neighbours within its one call; it refreshes both through its ``halo`` hook.  The
+partition is the initial one for the whole run.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -48,7 +48,7 @@ from ..health import SimulationError
 from ..neighbors import max_displacement_sq, wrap_periodic
 from ..params import Parameters
 from ..particles import KIND_NAMES, Particles
-from ..physics.sps import Laminar
+from ..physics.sps import SPS, Laminar
 from ..physics.walls import VelocityZone
 from ..simulation import following, landing_dt
 from ..solvers.petsc import petsc
@@ -66,6 +66,10 @@ from ..state import State, StepInfo
 from .exchange import Exchange, take
 from .partition import rcb
 from .pressure import DistributedPetscCG
+
+# what the state holds per particle beyond the particles' arrays and a later step reads:
+# the closure's eddy viscosity (the next time step) and SPS energy (outputs)
+CARRIED = ("eddy_viscosity", "sps_k")
 
 
 class ParticlesLost(RuntimeError):
@@ -89,9 +93,9 @@ def check_distributable(model) -> None:
         raise ParameterError("a run on several MPI ranks supports plain velocity zones "
                              "only (the jet's kinematic zone keeps state per particle); "
                              "run it on one rank")
-    if not isinstance(model.closure, Laminar):
-        raise ParameterError("invalid value for 'turbulence': a run on several MPI ranks "
-                             "supports turbulence = 'laminar' only; run SPS on one rank")
+    if not isinstance(model.closure, Laminar | SPS):
+        raise ParameterError(f"a run on several MPI ranks does not support the closure "
+                             f"{type(model.closure).__name__}; run it on one rank")
 
 
 @dataclass
@@ -126,15 +130,20 @@ class DistributedRun:
         self.rank = self.comm.Get_rank()
         parts = build(params, setup)
         self.params = params
-        self.model = parts.model
         self.schedule = parts.schedule
-        check_distributable(self.model)
+        check_distributable(parts.model)
+        self.exchange = None  # made below; the closure refreshes through it
+        self.model = parts.model
+        if isinstance(parts.model.closure, SPS):
+            self.model = replace(parts.model, closure=replace(
+                parts.model.closure, halo=lambda a: self.exchange.refresh(a)))
         particles = parts.state.particles
         cell = params.cutoff + params.skin * params.particle_distance
         self.partition = rcb(particles.pos, cell, self.comm.Get_size(),
                              directions=self.model.period == 0.0)
         self.exchange = Exchange(self.comm, self.partition)
-        arrays = {**particles.arrays(), "id": np.arange(particles.n, dtype=np.int64)}
+        arrays = {**particles.arrays(), **{k: getattr(parts.state, k) for k in CARRIED},
+                  "id": np.arange(particles.n, dtype=np.int64)}
         self.fingerprint = Fingerprint.of(particles.kind, arrays["id"])
         s = params.solver
         self.solver = DistributedPetscCG(self.comm, s.tolerance, s.max_iterations)
@@ -152,8 +161,11 @@ class DistributedRun:
         self.n_owned = owned["pos"].shape[0]
         local = self.exchange.build_halo(owned)
         self.ids = local.pop("id")
+        carried = {name: local.pop(name) for name in CARRIED}
         state = State(Particles.from_arrays(local), self.time, self.step_count,
                       self.neighbors, self.solver)
+        for name, values in carried.items():
+            getattr(state, name)[:] = values
         owned_rows = int(np.count_nonzero(state.pressure_carrier[:self.n_owned]))
         first = self.comm.exscan(owned_rows) or 0
         global_row = np.full(state.particles.n, -1.0)
@@ -168,10 +180,11 @@ class DistributedRun:
         self.state = state
 
     def owned(self) -> dict[str, np.ndarray]:
-        """This rank's particles' arrays (copies), ``id`` among them."""
-        p = self.state.particles
+        """This rank's particles' arrays (copies), ``id`` and :data:`CARRIED` among them."""
+        s = self.state
         n = self.n_owned
-        return {**{k: v[:n].copy() for k, v in p.arrays().items()}, "id": self.ids[:n].copy()}
+        return {**{k: v[:n].copy() for k, v in s.particles.arrays().items()},
+                **{k: getattr(s, k)[:n].copy() for k in CARRIED}, "id": self.ids[:n].copy()}
 
     def update_neighbors(self) -> bool:
         """The collective rebuild: when a particle of any rank moved more than ``skin /
@@ -322,10 +335,14 @@ class DistributedRun:
         global ``id`` included, and the ``rank``."""
         p = self.state.particles
         n = self.n_owned
-        return {"id": self.ids[:n], "velocity": p.vel[:n], "pressure": p.pressure[:n],
-                "number_density": p.number_density[:n],
-                "kind": p.kind[:n].astype(np.int32), "tag": p.tag[:n],
-                "free_surface": p.free_surface[:n].astype(np.int8),
-                "lost": np.zeros(n, dtype=np.int8),
-                "rank": np.full(n, self.rank, dtype=np.int32)}
+        arrays = {"id": self.ids[:n], "velocity": p.vel[:n], "pressure": p.pressure[:n],
+                  "number_density": p.number_density[:n],
+                  "kind": p.kind[:n].astype(np.int32), "tag": p.tag[:n],
+                  "free_surface": p.free_surface[:n].astype(np.int8),
+                  "lost": np.zeros(n, dtype=np.int8),
+                  "rank": np.full(n, self.rank, dtype=np.int32)}
+        if self.schedule.sps_fields:
+            arrays["eddy_viscosity"] = self.state.eddy_viscosity[:n]
+            arrays["sps_k"] = self.state.sps_k[:n]
+        return arrays
 

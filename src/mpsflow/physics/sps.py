@@ -6,7 +6,8 @@ closure it was given without branching.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -60,6 +61,10 @@ class SPS:
     delta: float | None = None
     re: float = 3.1
     conservative: bool = True
+    # a distributed run's halo refresh of a per-particle array (mpsflow.parallel): the
+    # velocity gradient and the stress are read at neighbours within this one call
+    halo: Callable[[np.ndarray], None] | None = field(default=None, compare=False,
+                                                      repr=False)
 
     def __post_init__(self) -> None:
         for name, value, low in (("cs", self.cs, 0.0), ("cv", self.cv, 0.0)):
@@ -118,12 +123,16 @@ class SPS:
         grad = np.empty((n, dim, dim))
         kernels.velocity_gradient(pos, vel, offsets, indices, re, n0_sps, period, fluid,
                                   everyone, grad)
+        if self.halo is not None:
+            self.halo(grad)
         tau = np.empty((n, dim, dim))
         delta = self.filter_width(d0)
         kernels.sps_stress(grad, fluid, self.cs, self.cv, self.ce, delta, tau, out_nu_t,
                            out_k)
         kernels.shepard_fill(pos, tau.reshape(n, dim * dim), offsets, indices, re, period,
                              solid, fluid)
+        if self.halo is not None:
+            self.halo(tau)
         kernels.stress_divergence(pos, tau, offsets, indices, re, n0_sps, period, fluid,
                                   everyone, self.conservative, out_force)
 
