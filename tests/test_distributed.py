@@ -189,3 +189,22 @@ def test_a_pressure_solve_that_does_not_converge_stops_the_run():
     run = DistributedRun(params, setup, MPI.COMM_SELF)
     with pytest.raises(SimulationError, match="did not converge in 2 iterations"):
         run.advance(params.end_time)
+
+
+def test_the_output_in_pieces_reads_back_as_the_serial_output(tmp_path):
+    import mpsflow
+    from mpsflow.cli import prepare_output_folder
+    from mpsflow.parallel.run import run_distributed
+
+    params, setup = case(end_time=0.02)
+    assert run_distributed(params, setup, tmp_path / "d", prepare_output_folder, True) == 0
+    mpsflow.load_case("dam-break", tmp_path / "s", particle_distance=D0, end_time=0.02,
+                      solver={"method": "petsc", "tolerance": 1e-10}).run()
+    dist, serial = mpsflow.read_output(tmp_path / "d"), mpsflow.read_output(tmp_path / "s")
+    assert len(dist) == len(serial) == 3
+    assert (tmp_path / "d" / "particles_000002_0.vtu").is_file()
+    for i in range(3):
+        a, b = dist.frame(i), serial.frame(i)
+        assert np.array_equal(a["id"], b["id"]) and np.array_equal(a["kind"], b["kind"])
+        np.testing.assert_allclose(a["points"], b["points"], rtol=0, atol=1e-9 * D0)
+    assert dist.summary["ranks"] == 1 and dist.summary["steps"] > 0
