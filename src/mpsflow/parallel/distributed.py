@@ -227,9 +227,8 @@ class DistributedRun:
         explicit_forces(m, s)
         predict(m, s, dt)
         x.refresh(s.particles.pos, s.particles.vel)
-        if m.collision_distance is not None:
-            collide(m, s, dt)
-            x.refresh(s.particles.pos, s.particles.vel)
+        collide(m, s, dt)
+        x.refresh(s.particles.pos, s.particles.vel)
         rebuilds += int(self.update_neighbors())
         s = self.state
         p = s.particles
