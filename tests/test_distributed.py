@@ -1,0 +1,210 @@
+"""The distributed engine on one rank (mpi4py's ``COMM_SELF``): what needs no second
+process.  The runs on 2 and 4 ranks are tests/mpi/, started by ``mpiexec`` (.ci/run).
+Skipped where mpi4py or petsc4py cannot be imported (scripts/install-petsc.sh)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from mpsflow import config
+from mpsflow.errors import ParameterError
+from mpsflow.parallel.partition import rcb
+from mpsflow.simulation import Simulation
+from mpsflow.solvers import petsc as petsc_mod
+
+try:
+    from mpi4py import MPI
+except ImportError:  # pragma: no cover - where the engine is not installed
+    MPI = None
+
+pytestmark = pytest.mark.skipif(
+    MPI is None or not petsc_mod.available(),
+    reason="mpi4py or petsc4py is not importable (install them with scripts/install-petsc.sh)")
+
+D0 = 0.146 / 16  # 1,100 particles: a run of a few dozen steps in seconds
+
+
+def case(**over):
+    over = {"particle_distance": D0, "threads": 1,
+            "solver": {"method": "petsc", "tolerance": 1e-10}, **over}
+    c, params = config.load_case("dam-break", over)
+    return params, config.build_setup(c, params)
+
+
+def test_importing_the_engine_does_not_import_mpi4py_or_petsc4py():
+    code = ("import sys, mpsflow, mpsflow.parallel.exchange, mpsflow.parallel.distributed, "
+            "mpsflow.parallel.pressure; print('mpi4py' in sys.modules, "
+            "'petsc4py' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.split() == ["False", "False"]
+
+
+def test_neighbour_ranks_are_symmetric_and_touch():
+    from mpsflow.parallel.exchange import neighbour_ranks
+
+    rng = np.random.default_rng(3)
+    part = rcb(rng.random((4000, 2)), 0.05, 8)
+    near = {r: neighbour_ranks(part, r) for r in range(8)}
+    for r, others in near.items():
+        assert r not in others and others == sorted(others)
+        assert all(r in near[o] for o in others)
+        assert others  # 8 boxes tiling a square: every box has a neighbour
+
+
+def test_on_one_rank_migration_keeps_everything_in_id_order_and_there_is_no_halo():
+    from mpsflow.parallel.exchange import Exchange
+
+    rng = np.random.default_rng(1)
+    pos = rng.random((50, 2))
+    ex = Exchange(MPI.COMM_SELF, rcb(pos, 0.2, 1))
+    ids = rng.permutation(50)
+    owned = ex.migrate({"pos": pos, "id": ids})
+    assert np.array_equal(owned["id"], np.arange(50))
+    assert np.array_equal(owned["pos"], pos[np.argsort(ids)])
+    local = ex.build_halo(owned)
+    assert local["pos"].shape == (50, 2) and ex.neighbours == []
+    ex.refresh(local["pos"])  # nothing to do, no message
+    assert ex.counters() == (0, 0)
+
+
+def test_one_rank_is_the_serial_run_on_petsc():
+    from mpsflow.parallel.distributed import DistributedRun
+
+    params, setup = case()
+    run = DistributedRun(params, setup, MPI.COMM_SELF)
+    sim = Simulation(*case())
+    for _ in range(15):
+        run.advance(params.end_time)
+        sim.advance(params.end_time)
+    got = run.gather()
+    assert np.array_equal(got["id"], np.arange(sim.particles.n))
+    assert run.step_count == sim.state.step and run.time == sim.time
+    np.testing.assert_allclose(got["pos"], sim.particles.pos, rtol=0, atol=1e-9 * D0)
+    np.testing.assert_allclose(got["pressure"], sim.particles.pressure, rtol=0, atol=1e-6)
+
+
+def test_lost_particles_are_caught():
+    from mpsflow.parallel.distributed import DistributedRun, ParticlesLost
+
+    run = DistributedRun(*case(), MPI.COMM_SELF)
+    run.ids[0] = run.ids[1]  # one particle twice, another gone
+    with pytest.raises(ParticlesLost, match="held twice"):
+        run.check_particles()
+
+
+def test_what_is_not_distributed_is_a_one_line_parameter_error():
+    from types import SimpleNamespace
+
+    from mpsflow.parallel.distributed import check_distributable
+    from mpsflow.physics.sps import Laminar
+
+    stateful_zone = SimpleNamespace(velocity_zones=(object(),), closure=Laminar())
+    with pytest.raises(ParameterError, match="velocity zones only") as err:
+        check_distributable(stateful_zone)
+    assert "\n" not in str(err.value)
+
+
+def test_sps_on_one_rank_is_the_serial_run():
+    from mpsflow.parallel.distributed import DistributedRun
+
+    params, setup = case(turbulence="sps")
+    run = DistributedRun(params, setup, MPI.COMM_SELF)
+    sim = Simulation(*case(turbulence="sps"))
+    for _ in range(10):
+        run.advance(params.end_time)
+        sim.advance(params.end_time)
+    np.testing.assert_allclose(run.gather()["pos"], sim.particles.pos, rtol=0,
+                               atol=1e-9 * D0)
+    np.testing.assert_allclose(run.state.eddy_viscosity, sim.state.eddy_viscosity,
+                               rtol=0, atol=1e-12)
+
+
+class ManyRanks:
+    """A communicator that claims more ranks than the hydrostatic case has cells (its 696
+    particles fill 8 x 8 cells): the partition
+    fails before any message is sent."""
+
+    def Get_size(self):
+        return 200
+
+    def Get_rank(self):
+        return 0
+
+
+def run_cli(monkeypatch, capsys, tmp_path, *extra):
+    from mpsflow.cli import main
+
+    monkeypatch.setenv("OMPI_COMM_WORLD_SIZE", "200")  # as under mpiexec -n 200
+    monkeypatch.setenv("OMPI_COMM_WORLD_RANK", "0")
+    code = main(["run", "hydrostatic", "--quiet", "--end-time", "0.01", "--out",
+                 str(tmp_path / "o"), *extra])
+    out, err = capsys.readouterr()
+    return code, out, err.splitlines()
+
+
+def test_more_ranks_than_cells_is_exit_2_and_one_line(monkeypatch, capsys, tmp_path):
+    from mpsflow.parallel import distributed
+
+    monkeypatch.setattr(distributed, "world", ManyRanks)
+    code, out, lines = run_cli(monkeypatch, capsys, tmp_path)
+    assert code == 2 and out == "" and len(lines) == 1, lines
+    assert lines[0].startswith("mpsflow: error: cannot split the particles into 200 ranks")
+
+
+def test_missing_petsc4py_or_mpi4py_is_exit_2_and_one_line(monkeypatch, capsys, tmp_path):
+    from mpsflow.parallel import distributed
+
+    monkeypatch.setattr(distributed, "world", ManyRanks)
+    monkeypatch.setitem(sys.modules, "petsc4py", None)
+    monkeypatch.setattr(petsc_mod, "_PETSC", None)
+    monkeypatch.setattr(petsc_mod, "_FAILURE", None)
+    code, out, lines = run_cli(monkeypatch, capsys, tmp_path)
+    assert code == 2 and len(lines) == 1 and "needs petsc4py" in lines[0], lines
+    monkeypatch.undo()
+    monkeypatch.setitem(sys.modules, "mpi4py", None)
+    code, out, lines = run_cli(monkeypatch, capsys, tmp_path)
+    assert code == 2 and len(lines) == 1 and "needs mpi4py" in lines[0], lines
+
+
+def test_other_ranks_print_nothing(monkeypatch, capsys, tmp_path):
+    monkeypatch.setitem(sys.modules, "mpi4py", None)
+    monkeypatch.setenv("OMPI_COMM_WORLD_RANK", "3")
+    from mpsflow.cli import main
+
+    monkeypatch.setenv("OMPI_COMM_WORLD_SIZE", "4")
+    code = main(["run", "hydrostatic", "--quiet", "--out", str(tmp_path / "o")])
+    assert code == 2 and capsys.readouterr().err == ""
+
+
+def test_a_pressure_solve_that_does_not_converge_stops_the_run():
+    from mpsflow.health import SimulationError
+    from mpsflow.parallel.distributed import DistributedRun
+
+    params, setup = case(solver={"method": "petsc", "tolerance": 1e-10, "max_iterations": 2})
+    run = DistributedRun(params, setup, MPI.COMM_SELF)
+    with pytest.raises(SimulationError, match="did not converge in 2 iterations"):
+        run.advance(params.end_time)
+
+
+def test_the_output_in_pieces_reads_back_as_the_serial_output(tmp_path):
+    import mpsflow
+    from mpsflow.cli import prepare_output_folder
+    from mpsflow.parallel.run import run_distributed
+
+    params, setup = case(end_time=0.02)
+    assert run_distributed(params, setup, tmp_path / "d", prepare_output_folder, True) == 0
+    mpsflow.load_case("dam-break", tmp_path / "s", particle_distance=D0, end_time=0.02,
+                      solver={"method": "petsc", "tolerance": 1e-10}).run()
+    dist, serial = mpsflow.read_output(tmp_path / "d"), mpsflow.read_output(tmp_path / "s")
+    assert len(dist) == len(serial) == 3
+    assert (tmp_path / "d" / "particles_000002_0.vtu").is_file()
+    for i in range(3):
+        a, b = dist.frame(i), serial.frame(i)
+        assert np.array_equal(a["id"], b["id"]) and np.array_equal(a["kind"], b["kind"])
+        np.testing.assert_allclose(a["points"], b["points"], rtol=0, atol=1e-9 * D0)
+    assert dist.summary["ranks"] == 1 and dist.summary["steps"] > 0
