@@ -33,7 +33,7 @@ from .physics.collision import COLLISIONS
 from .physics.pressure_gradient import make_pressure_gradient
 from .physics.shifting import make_shifting
 from .physics.source import SOURCES
-from .physics.surface import SURFACES
+from .physics.surface import SURFACE_PRESSURES, SURFACES
 from .physics.wall_treatment import WALL_TREATMENTS
 from .solvers.linear import make_linear_solver
 from .state import Model, State
@@ -115,6 +115,7 @@ def build_model(p: Parameters, setup: CaseSetup) -> Model:
         source=SOURCES[sc.source.kind](sc.source.relaxation, sc.source.compressibility,
                                        sc.source.clip_negative),
         free_surface=SURFACES[sc.free_surface.kind](sc.free_surface.beta, n0),
+        surface_pressure=SURFACE_PRESSURES[sc.free_surface.pressure](d0, n0),
         collision=COLLISIONS[sc.collision.kind](sc.collision.distance * d0,
                                                 sc.collision.restitution),
         walls=WALL_TREATMENTS[sc.walls.kind](setup.wall_region, sc.walls.mirror_cap),

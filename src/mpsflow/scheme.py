@@ -35,7 +35,7 @@ from .physics.collision import COLLISIONS
 from .physics.pressure_gradient import GRADIENTS
 from .physics.shifting import SHIFTINGS
 from .physics.source import SOURCES
-from .physics.surface import SURFACES
+from .physics.surface import SURFACE_PRESSURES, SURFACES
 from .physics.wall_treatment import WALL_TREATMENTS
 from .trees import deep_merge
 
@@ -48,6 +48,7 @@ ShiftingKind = Literal[tuple(SHIFTINGS)]
 # and those of the other parts, from the modules that define them
 SourceKind = Literal[tuple(SOURCES)]
 SurfaceKind = Literal[tuple(SURFACES)]
+SurfacePressureKind = Literal[tuple(SURFACE_PRESSURES)]
 CollisionKind = Literal[tuple(COLLISIONS)]
 WallKind = Literal[tuple(WALL_TREATMENTS)]
 
@@ -106,6 +107,9 @@ class FreeSurfacePart(Part):
         "number-density", description="number-density: free surface if n* < beta n0"
     )
     beta: float = Field(0.97, gt=0.0, lt=1.0, description="free surface if n* < beta n0")
+    pressure: SurfacePressureKind = Field(
+        "zero", description="p at the surface particles: zero, or extrapolated (p = 0 d0/2 out)"
+    )
 
 
 class WallsPart(Part):

@@ -60,6 +60,7 @@ class Model:
     # the parts of the scheme, each a frozen model of mpsflow.physics chosen in mpsflow.build
     source: object  # the pressure equation's source (mpsflow.physics.source)
     free_surface: object  # the Dirichlet particles (mpsflow.physics.surface)
+    surface_pressure: object  # and their pressure (mpsflow.physics.surface)
     collision: object  # the close-pair correction (mpsflow.physics.collision)
     walls: object  # the walls in the viscous term (mpsflow.physics.wall_treatment)
     closure: Closure
@@ -108,6 +109,7 @@ class State:
     mass: np.ndarray = field(init=False)
     divergence: np.ndarray = field(init=False)
     dry: np.ndarray = field(init=False)  # walls with no fluid within re_laplacian
+    surface_values: np.ndarray = field(init=False)  # the surface particles' pressure
     # row lengths of the last pressure matrix (sizes the next assembly's rows)
     matrix_row_lengths: np.ndarray | None = field(init=False, default=None)
     # timer(stage name) -> a context around each stage of step() (mpsflow.perf.bench); None:
@@ -135,6 +137,7 @@ class State:
         self.mass = np.ones(p.n)
         self.divergence = np.zeros(p.n)
         self.dry = np.zeros(p.n, dtype=np.bool_)
+        self.surface_values = np.zeros(p.n)
 
 
 _UNTIMED = contextlib.nullcontext()

@@ -179,7 +179,7 @@ def assemble_ppe(pos, offsets, indices, period, row_of, dirichlet, number_densit
     rhs = np.empty(n_rows)
     unsorted = np.empty(n_rows, dtype=np.bool_)
     lengths = np.empty(n_rows, dtype=np.int32)
-    coef_lap = 2.0 * dim / (lambda0 * n0_laplacian) / density
+    coef_lap = laplacian_coefficient(dim, lambda0, n0_laplacian, density)
     div_coef = 0.0 if divergence is None else -1.0 / dt
     if divergence is None:
         divergence = np.zeros(1) if pos.shape[0] == 0 else np.zeros(pos.shape[0])
@@ -241,6 +241,33 @@ def _fill_into_room(args, rows, hint, offsets, n_rows, rhs, unsorted, lengths):
     cols.resize(nnz, refcheck=False)  # shrinks in place (realloc), no copy
     vals.resize(nnz, refcheck=False)
     return indptr, cols, vals
+
+
+@nb.njit(cache=True, inline="always")
+def _known_term(acc, data, pos, period, i, j, r2, w):
+    """``s += w p_j`` for a Dirichlet neighbour ``j``; ``data = (dirichlet, values)``."""
+    return acc + (w * data[1][j] if data[0][j] else 0.0)
+
+
+@nb.njit(cache=True, parallel=True)
+def add_dirichlet_values(pos, offsets, indices, re, period, row_of, dirichlet, values,
+                         coef_lap, rhs):
+    """``rhs[r] += coef_lap sum_j w_ij p_j`` over the Dirichlet neighbours ``j`` of the
+    particle of each unknown row: the known values ``values`` (Pa) that
+    :func:`assemble_ppe` takes as 0 when it drops their columns."""
+    data = (dirichlet, values)
+    for i in nb.prange(pos.shape[0]):
+        r = row_of[i]
+        if r < 0 or dirichlet[i]:
+            continue
+        rhs[r] += coef_lap * each_within(_known_term, 0.0, data, pos, offsets, indices, i,
+                                         period, re, None)
+
+
+def laplacian_coefficient(dim: int, lambda0: float, n0_laplacian: float,
+                          density: float) -> float:
+    """``(1/rho) 2d/(lambda0 n0)``, the weight of a pair in a row of the matrix."""
+    return 2.0 * dim / (lambda0 * n0_laplacian) / density
 
 
 def ppe_matrix(*args, **kwargs) -> tuple[sp.csr_matrix, np.ndarray]:

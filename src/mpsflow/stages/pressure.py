@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..physics.dry_walls import mark_dry_walls
-from ..solvers.assembly import ppe_matrix
+from ..solvers.assembly import add_dirichlet_values, laplacian_coefficient, ppe_matrix
 from ..solvers.linear import SolveInfo
 from ..state import Model, State, per_particle, timer
 
@@ -16,6 +16,11 @@ def solve_pressure(model: Model, s: State, dt: float) -> SolveInfo:
     nl = s.neighbors
     source = model.source
     with per_particle():
+        # the pressure of the surface particles, from the previous step's (physics/surface.py)
+        known = model.surface_pressure.values(
+            p.pos, p.pressure, nl.inner_offsets, nl.inner_indices, model.re_gradient,
+            model.n0_gradient, model.period, s.fluid, s.solid, s.pressure_carrier,
+            p.free_surface, p.number_density, s.surface_values)
         divergence = source.divergence(p.pos, p.vel, nl.inner_offsets, nl.inner_indices,
                                        model.re_gradient, model.n0_gradient, model.period,
                                        s.pressure_carrier, s.divergence)
@@ -27,6 +32,14 @@ def solve_pressure(model: Model, s: State, dt: float) -> SolveInfo:
                 dt=dt, relaxation=source.relaxation, compressibility=source.compressibility,
                 n_rows=s.n_rows, divergence=divergence, hint=s.matrix_row_lengths,
                 rows=s.rows)
+        if known is not None:  # their identity rows and the columns dropped for them
+            surface = np.flatnonzero(p.free_surface)
+            rhs[s.row_of[surface]] = known[surface]
+            add_dirichlet_values(p.pos, nl.offsets, nl.indices, model.re_laplacian,
+                                 model.period, s.row_of, p.free_surface, known,
+                                 laplacian_coefficient(model.dim, model.lambda0,
+                                                       model.n0_laplacian, model.density),
+                                 rhs)
         # dry walls carry no source (physics/dry_walls.py)
         s.dry[:] = False
         mark_dry_walls(p.pos, nl.offsets, nl.indices, model.re_laplacian, model.period,
