@@ -89,7 +89,9 @@ class StepMap:
         self.base_pressure = p.pressure.copy()
         self.period = model.period
 
-    def __call__(self, pos_f, vel_f):
+    def __call__(self, pos_f, vel_f, pressure_c=None):
+        """One step from the base state with the fluid's positions and velocities (and,
+        given, the carriers' pressures: the memory of a deferred correction)."""
         from mpsflow.step import step
 
         p = self.s.particles
@@ -98,9 +100,12 @@ class StepMap:
         p.pressure[:] = self.base_pressure
         p.pos[self.fluid] = pos_f
         p.vel[self.fluid] = vel_f
+        if pressure_c is not None:
+            p.pressure[self.s.rows] = pressure_c
         self.s.time = 0.0
         step(self.model, self.s, self.dt)
-        return p.pos[self.fluid].copy(), p.vel[self.fluid].copy()
+        return (p.pos[self.fluid].copy(), p.vel[self.fluid].copy(),
+                p.pressure[self.s.rows].copy())
 
     def wrap(self, dx):
         """Minimum image of position differences in the periodic directions."""
@@ -133,27 +138,38 @@ def settle(model, s, dt: float, steps: int):
     return speed, disp
 
 
-def jacobian(f: StepMap, eps: float, d0: float):
-    """Central-difference Jacobian in the scaled variables ``(r/d0, u dt/d0)``."""
+def jacobian(f: StepMap, eps: float, d0: float, with_pressure: bool = False):
+    """Central-difference Jacobian in the scaled variables ``(r/d0, u dt/d0)`` and, with
+    ``with_pressure``, ``p/(rho g d0)`` of the pressure carriers (the state of a scheme
+    whose step reads the last pressure)."""
     pos0 = f.base_pos[f.fluid].copy()
     vel0 = f.base_vel[f.fluid].copy()
+    pres0 = f.base_pressure[f.s.rows].copy()
     n, dim = pos0.shape
-    m = 2 * n * dim
+    nk = n * dim
+    m = 2 * nk + (pres0.size if with_pressure else 0)
     J = np.empty((m, m))
     vscale = d0 / f.dt
+    pscale = f.model.density * float(np.linalg.norm(f.model.gravity)) * d0
     for k in range(m):
         out = []
         for sign in (1.0, -1.0):
             pos = pos0.copy()
             vel = vel0.copy()
-            if k < n * dim:
+            pres = pres0.copy() if with_pressure else None
+            if k < nk:
                 pos.reshape(-1)[k] += sign * eps * d0
+            elif k < 2 * nk:
+                vel.reshape(-1)[k - nk] += sign * eps * vscale
             else:
-                vel.reshape(-1)[k - n * dim] += sign * eps * vscale
-            out.append(f(pos, vel))
+                pres[k - 2 * nk] += sign * eps * pscale
+            out.append(f(pos, vel, pres))
         dpos = f.wrap(out[0][0] - out[1][0]) / (2 * eps * d0)
         dvel = (out[0][1] - out[1][1]) / (2 * eps * vscale)
-        J[:, k] = np.concatenate([dpos.reshape(-1), dvel.reshape(-1)])
+        parts = [dpos.reshape(-1), dvel.reshape(-1)]
+        if with_pressure:
+            parts.append((out[0][2] - out[1][2]) / (2 * eps * pscale))
+        J[:, k] = np.concatenate(parts)
     return J
 
 
@@ -187,7 +203,7 @@ def analyse(geometry, nx, ny, d0, overrides, dt, settle_steps, eps, modes):
     f = StepMap(model, s, dt)
     pos0 = f.base_pos[f.fluid]
     fluid_p = f.base_pressure[f.fluid]
-    J = jacobian(f, eps, d0)
+    J = jacobian(f, eps, d0, with_pressure=model.laplacian_correction.active)
     mu, vecs = np.linalg.eig(J)
     order = np.argsort(-np.abs(mu))
     floor = 0.0

@@ -28,6 +28,7 @@ from .health import HealthMonitor
 from .kernels.operators import lattice_reference
 from .neighbors import NeighborList
 from .params import Parameters
+from .physics.consistency import make_laplacian_correction
 from .physics.pressure_gradient import make_pressure_gradient
 from .physics.shifting import make_shifting
 from .solvers.linear import make_linear_solver
@@ -114,6 +115,8 @@ def build_model(p: Parameters, setup: CaseSetup) -> Model:
         velocity_zones=tuple(setup.velocity_zones),
         pressure_gradient=make_pressure_gradient(p.pressure_gradient, p.stabilizer_radius * d0),
         surface_walls_in_gradient=p.surface_walls_in_gradient,
+        laplacian_correction=make_laplacian_correction(p.laplacian_correction,
+                                                       p.laplacian_correction_passes),
         shifting=make_shifting(p.shifting, p.shifting_coefficient, d0, p.re_gradient * d0,
                                n0_g, p.re_laplacian * d0),
     )

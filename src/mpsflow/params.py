@@ -13,6 +13,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from .errors import ParameterError
+from .physics.consistency import LAPLACIAN_CORRECTIONS
 from .physics.pressure_gradient import GRADIENTS
 from .physics.shifting import SHIFTINGS
 from .solvers.linear import METHODS
@@ -26,6 +27,9 @@ GradientKind = Literal[tuple(GRADIENTS)]
 
 # the allowed values of shifting: the models physics/shifting.py offers
 ShiftingKind = Literal[tuple(SHIFTINGS)]
+
+# the allowed values of laplacian_correction: the models physics/consistency.py offers
+LaplacianCorrectionKind = Literal[tuple(LAPLACIAN_CORRECTIONS)]
 
 
 class Section(BaseModel):
@@ -165,6 +169,13 @@ class Parameters(Section):
     )
     surface_walls_in_gradient: bool = Field(
         True, description="walls on the free surface enter the pressure gradient"
+    )
+    laplacian_correction: LaplacianCorrectionKind = Field(
+        "none", description="PPE: none (MPS Laplacian), or gradient-divergence (deferred "
+        "correction of it towards the divergence of the correction's gradient)"
+    )
+    laplacian_correction_passes: int = Field(
+        1, ge=1, le=20, description="gradient-divergence: pressure solves per step"
     )
     shifting: ShiftingKind = Field(
         "none", description="particle shifting: none, or lind (Lind et al. 2012)"

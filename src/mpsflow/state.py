@@ -16,6 +16,7 @@ import numpy as np
 
 from .neighbors import NeighborList
 from .particles import DUMMY, FLUID, WALL, Particles
+from .physics.consistency import NoLaplacianCorrection
 from .physics.shifting import NoShifting
 from .physics.walls import MovingWall, VelocityZone
 from .solvers.linear import SolveInfo
@@ -75,6 +76,8 @@ class Model:
     surface_walls_in_gradient: bool = True
     # particle shifting after the correction (mpsflow.physics.shifting); off by default
     shifting: object = NoShifting()
+    # deferred correction of the PPE Laplacian (mpsflow.physics.consistency); off by default
+    laplacian_correction: object = NoLaplacianCorrection()
 
 
 @dataclass

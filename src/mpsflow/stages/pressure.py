@@ -35,15 +35,22 @@ def solve_pressure(model: Model, s: State, dt: float) -> SolveInfo:
         mark_dry_walls(p.pos, nl.offsets, nl.indices, model.re_laplacian, model.period,
                        s.solid, s.fluid, s.dry)
     s.matrix_row_lengths = np.diff(A.indptr).astype(np.int32)
-    rhs[s.row_of[s.dry]] = 0.0
-    x0 = p.pressure[s.rows] if s.n_rows < p.n else p.pressure
-    with timer(s, "solve"):
-        x, info = s.solver.solve(A, rhs, x0)
-    if s.n_rows < p.n:
-        p.pressure[s.rows] = x
-        p.pressure[s.dummies] = 0.0
-    else:
-        p.pressure[:] = x
+    correction = model.laplacian_correction
+    source = rhs.copy() if correction.active else rhs
+    for _ in range(correction.passes if correction.active else 1):
+        if correction.active:  # physics/consistency.py: from the latest pressure
+            rhs = source.copy()
+            with per_particle():
+                correction.add_defect(model, s, p.free_surface, rhs)
+        rhs[s.row_of[s.dry]] = 0.0
+        x0 = p.pressure[s.rows] if s.n_rows < p.n else p.pressure
+        with timer(s, "solve"):
+            x, info = s.solver.solve(A, rhs, x0)
+        if s.n_rows < p.n:
+            p.pressure[s.rows] = x
+            p.pressure[s.dummies] = 0.0
+        else:
+            p.pressure[:] = x
     if model.clip_negative_pressure:
         np.maximum(p.pressure, 0.0, out=p.pressure)
     return info

@@ -1,0 +1,106 @@
+"""Consistency of the pressure equation with the correction, chosen once at set-up.
+
+The pressure equation is solved with the MPS Laplacian ``L`` (eq. 4, radius
+``re_laplacian``), but the velocities are corrected with the gradient ``G`` of the
+correction stage, so the corrected field keeps a divergence ``(dt/rho) (L - D G) p``
+(``D`` the divergence operator of the mixed source, walls at rest).  The number-density
+term of the source then has to balance that defect: at a still-water fixed point of the
+step the density deviation is ``(n* - n0)/n0 = (dt^2/gamma) R``, with ``R`` the residual of
+the discrete hydrostatic balance, which is not zero where the neighbourhood is
+incomplete (the rows next to the free surface and to the walls).  It grows as ``dt^2``
+(docs/model.md, section 6).
+
+- :class:`NoLaplacianCorrection`: the MPS Laplacian alone (the paper; the default).
+- :class:`GradientDivergenceCorrection`: a deferred (defect) correction,
+
+      -(1/rho) L p_{k+1} + alpha p_{k+1}/dt^2 = source - (1/rho) (L - D G) p_k
+
+  with ``p_k`` the pressure of the last step at the predicted positions (with
+  ``passes > 1`` the equation is solved again from its own solution, ``passes`` times).
+  The matrix is the usual symmetric one.  At a fixed point of the step
+  (``p_{k+1} = p_k``) the equation is ``-(1/rho) D G p + alpha p/dt^2 = source``, so a
+  hydrostatic pressure that ``G`` differentiates exactly (the corrected gradient)
+  balances the divergence source of the mixed source with ``n* = n0``, at any ``dt``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..kernels import operators as ops
+
+
+@dataclass(frozen=True)
+class NoLaplacianCorrection:
+    """The MPS Laplacian alone."""
+
+    active = False
+    passes = 1
+
+    def add_defect(self, model, s, dirichlet, rhs) -> None:  # pragma: no cover
+        raise RuntimeError("NoLaplacianCorrection has no defect")
+
+
+@dataclass(frozen=True)
+class GradientDivergenceCorrection:
+    """Deferred correction of ``L`` towards ``D G`` (see the module doc), ``passes``
+    solves per step, each from the pressure of the one before (the first from the last
+    step's): more passes bring the step's pressure closer to the solution of ``D G p``
+    and leave less of the last step's pressure in it."""
+
+    passes: int = 1
+    active = True
+
+    def defect(self, model, s, dirichlet) -> np.ndarray:
+        """``-(1/rho) (L p - D G p)`` per particle for the last step's pressure ``p`` (zero
+        at ``dirichlet`` particles), evaluated at the present positions: ``G`` the
+        correction stage's gradient at fluid particles (zero at walls, which do not move),
+        ``D`` and ``L`` over the pressure carriers."""
+        p = s.particles
+        nl = s.neighbors
+        pressure = np.where(dirichlet, 0.0, p.pressure)
+        carriers = s.pressure_carrier
+        sources = carriers
+        if not model.surface_walls_in_gradient:
+            sources = carriers & ~(dirichlet & s.solid)
+        grad = np.zeros_like(p.pos)
+        model.pressure_gradient.evaluate(p.pos, pressure, nl.inner_offsets, nl.inner_indices,
+                                         model.re_gradient, model.n0_gradient, model.period,
+                                         s.fluid, sources, carriers, grad)
+        dg = np.zeros(p.n)
+        ops.vector_divergence(p.pos, grad, nl.inner_offsets, nl.inner_indices,
+                              model.re_gradient, model.n0_gradient, model.period, carriers,
+                              carriers, dg)
+        lap = np.zeros(p.n)
+        ops.scalar_laplacian(p.pos, pressure, nl.offsets, nl.indices, model.re_laplacian,
+                             model.n0_laplacian, model.lambda0, model.period, carriers,
+                             carriers, lap)
+        return -(lap - dg) / model.density
+
+    def add_defect(self, model, s, dirichlet, rhs) -> None:
+        """Add the defect to the right-hand side ``rhs`` (one entry per matrix row) of the
+        rows that are not Dirichlet."""
+        extra = self.defect(model, s, dirichlet)
+        rows = s.rows
+        keep = ~dirichlet[rows]
+        rhs[keep] += extra[rows[keep]]
+
+
+# the corrections by their name in the case schema (``laplacian_correction``)
+LAPLACIAN_CORRECTIONS = {
+    "none": NoLaplacianCorrection,
+    "gradient-divergence": GradientDivergenceCorrection,
+}
+
+
+def make_laplacian_correction(kind: str, passes: int = 1):
+    """The correction named ``kind`` (one of :data:`LAPLACIAN_CORRECTIONS`)."""
+    try:
+        if kind == "none":
+            return NoLaplacianCorrection()
+        return LAPLACIAN_CORRECTIONS[kind](passes)
+    except KeyError:
+        raise ValueError(f"unknown Laplacian correction '{kind}' (known: "
+                         f"{', '.join(LAPLACIAN_CORRECTIONS)})") from None
