@@ -1,0 +1,63 @@
+"""The deferred correction of the PPE Laplacian (physics/consistency.py): off by default,
+and the still-water fixed point of the step it gives is the undistorted lattice
+(``n* = n0``) at a large step, where the MPS Laplacian's is strained."""
+
+import numpy as np
+import pytest
+
+from mpsflow.build import build, build_model
+from mpsflow.cases import CaseSetup, get_case
+from mpsflow.cases.couette import wall_slab
+from mpsflow.geometry import fluid_block, support_layers
+from mpsflow.particles import NO_GROUP, Particles
+from mpsflow.physics.consistency import (
+    GradientDivergenceCorrection,
+    NoLaplacianCorrection,
+    make_laplacian_correction,
+)
+from mpsflow.step import step
+
+REMEDY = {"pressure_gradient": "stabilized", "pressure_source": "mixed", "relaxation": 0.05,
+          "surface_walls_in_gradient": False}
+
+
+def test_off_by_default():
+    case = get_case("dam-break")
+    p = case.parameters()
+    assert p.laplacian_correction == "none"
+    assert isinstance(build_model(p, case.build(p)).laplacian_correction,
+                      NoLaplacianCorrection)
+    assert make_laplacian_correction("gradient-divergence", 3) == \
+        GradientDivergenceCorrection(3)
+    with pytest.raises(ValueError):
+        make_laplacian_correction("nonsense")
+
+
+def settled_channel(correction: str, dt: float, steps: int = 150):
+    """A periodic channel of 12 x 8 particles on a floor, stepped with the velocities
+    reset after every step: the fixed point of the step with ``u = 0``."""
+    d0 = 0.01
+    case = get_case("hydrostatic")
+    p = case.parameters(particle_distance=d0, end_time=1.0, output_interval=1.0,
+                        laplacian_correction=correction, solver={"tolerance": 1e-10},
+                        **REMEDY)
+    water = fluid_block([0.0, 0.0], [12 * d0, 8 * d0], d0)
+    floor = wall_slab([12 * d0], 0.0, -1, support_layers(p), p.wall_layers, d0, NO_GROUP)
+    setup = CaseSetup(Particles.concatenate([water, floor]),
+                      period=np.array([12 * d0, 0.0]), lower=np.zeros(2))
+    parts = build(p, setup)
+    model, s = parts.model, parts.state
+    for _ in range(steps):
+        s.particles.vel[:] = 0.0
+        step(model, s, dt)
+    part = s.particles
+    inner = s.fluid & ~part.free_surface
+    return part.number_density[inner] / model.n0 - 1.0, part
+
+
+def test_the_fixed_point_is_the_undistorted_lattice_at_a_large_step():
+    dt = 0.2 * np.sqrt(0.01 / 9.81)  # the adaptive step of still water, 6.4 ms
+    strain, part = settled_channel("gradient-divergence", dt)
+    assert np.abs(strain).max() < 1e-3
+    plain, _ = settled_channel("none", dt)
+    assert np.abs(plain).max() > 1e-2  # rows next to the floor and the surface
