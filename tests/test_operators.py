@@ -185,10 +185,18 @@ def test_stabilized_gradient_matches_numpy_reference(dim, periodic, rng):
     stabilizer = source | (rng.random(n) < 0.5)
     g = np.empty((n, dim))
     ops.stabilized_gradient(pos, phi, offsets, indices, re, 4.2, period, active, source,
-                            stabilizer, rs, 0.3, g)
+                            stabilizer, stabilizer, rs, 0.3, g)
     expected = ref.stabilized_gradient(pos, phi, re, 4.2, active, source, stabilizer, rs, 0.3,
                                        period)
     assert np.allclose(g, expected, rtol=1e-10, atol=1e-11)
+    # the minimum over fewer neighbours (as without the free surface)
+    fewer = stabilizer & (rng.random(n) < 0.6)
+    ops.stabilized_gradient(pos, phi, offsets, indices, re, 4.2, period, active, source,
+                            stabilizer, fewer, rs, 0.3, g)
+    expected_fewer = ref.stabilized_gradient(pos, phi, re, 4.2, active, source, stabilizer,
+                                             rs, 0.3, period, minimum_j=fewer)
+    assert np.allclose(g, expected_fewer, rtol=1e-10, atol=1e-11)
+    assert not np.allclose(expected_fewer, expected)
 
 
 @pytest.mark.parametrize("dim", [2, 3])
@@ -207,12 +215,12 @@ def test_stabilized_gradient_exact_for_linear_fields(dim, rng):
     g = np.empty_like(pos)
     offsets, indices = build_pairs(pos, re)
     ops.stabilized_gradient(pos, pos @ a + 1.0, offsets, indices, re, n0, period, inner,
-                            source, source, d0, 0.3, g)
+                            source, source, source, d0, 0.3, g)
     assert np.allclose(g[inner], a, atol=1e-10)
     jittered = pos + 0.05 * d0 * rng.standard_normal(pos.shape)
     offsets, indices = build_pairs(jittered, re)
     ops.stabilized_gradient(jittered, jittered @ a, offsets, indices, re, n0, period, inner,
-                            source, source, 0.0, 0.3, g)
+                            source, source, source, 0.0, 0.3, g)
     assert np.allclose(g[inner], a, atol=1e-9)
 
 

@@ -170,6 +170,9 @@ class Parameters(Section):
     surface_walls_in_gradient: bool = Field(
         True, description="walls on the free surface enter the pressure gradient"
     )
+    stabilizer_surface_minimum: bool = Field(
+        True, description="stabilized: the free surface enters p_hat of the close-pair term"
+    )
     laplacian_correction: LaplacianCorrectionKind = Field(
         "none", description="PPE: none (MPS Laplacian), or gradient-divergence (deferred "
         "correction of it towards the divergence of the correction's gradient)"

@@ -270,7 +270,7 @@ def _stabilized_term(acc, data, pos, period, i, j, r2, w):
 
 @nb.njit(cache=True, parallel=True)
 def stabilized_gradient(pos, phi, offsets, indices, re, n0, period, active_i, source_j,
-                        stabilizer_j, re_stabilizer, min_eigenvalue, out):
+                        stabilizer_j, minimum_j, re_stabilizer, min_eigenvalue, out):
     """Corrected gradient plus the minimum-pressure repulsion restricted to close pairs.
 
     ``<grad phi>_i = C_i (d/n0) sum_j (phi_j - phi_i) r_ij/|r_ij|^2 w(|r_ij|; re)
@@ -286,8 +286,10 @@ def stabilized_gradient(pos, phi, offsets, indices, re, n0, period, active_i, so
     ``re_stabilizer``: with ``re_stabilizer = d0`` it vanishes on a lattice at rest,
     so a hydrostatic pressure puts no compressive preload on the pairs (which makes
     the square lattice shear-unstable).  ``source_j`` selects the neighbours of the
-    first term, ``stabilizer_j`` those of the second (and of the minimum).  ``out``
-    is ``(N, dim)``; inactive rows are zero.
+    first term, ``stabilizer_j`` those of the second, ``minimum_j`` those of the minimum
+    (``stabilizer_j`` itself, or fewer: without the free surface, whose ``p = 0`` would
+    otherwise preload the pairs below it).  ``out`` is ``(N, dim)``; inactive rows are
+    zero.
 
     The sums are kept in registers; only the eigenvalue test and the solve, which need
     ``M_i`` as an array, allocate one per particle.
@@ -301,7 +303,7 @@ def stabilized_gradient(pos, phi, offsets, indices, re, n0, period, active_i, so
         if not active_i[i]:
             continue
         phi_hat = each_within(_minimum_term, phi[i], (phi,), pos, offsets, indices, i,
-                              period, re, stabilizer_j)
+                              period, re, minimum_j)
         data = (phi, source_j, stabilizer_j, coef, re_stabilizer, phi_hat)
         acc = each_within(_stabilized_term, zeros, data, pos, offsets, indices, i, period,
                           re, (source_j, stabilizer_j))

@@ -69,8 +69,11 @@ def vector_laplacian(pos, u, re, n0, lambda0, active_i, source_j, period=None):
 
 
 def stabilized_gradient(pos, phi, re, n0, active_i, source_j, stabilizer_j, re_stabilizer,
-                        min_eigenvalue, period=None):
-    """Corrected gradient of ``phi_j - phi_i`` plus the close-pair minimum-pressure term."""
+                        min_eigenvalue, period=None, minimum_j=None):
+    """Corrected gradient of ``phi_j - phi_i`` plus the close-pair minimum-pressure term
+    (the minimum over ``minimum_j``, default ``stabilizer_j``)."""
+    if minimum_j is None:
+        minimum_j = stabilizer_j
     dim = pos.shape[1]
     w_all, dx = weights(pos, re, period)
     w = w_all * source_j[None, :]
@@ -79,7 +82,7 @@ def stabilized_gradient(pos, phi, re, n0, active_i, source_j, stabilizer_j, re_s
     ws = np.where(near, ws, 0.0)
     r2 = (dx * dx).sum(axis=-1)
     np.fill_diagonal(r2, 1.0)
-    masked = np.where(near, phi[None, :], np.inf)
+    masked = np.where((w_all > 0) & minimum_j[None, :], phi[None, :], np.inf)
     phi_hat = np.minimum(phi, masked.min(axis=1))
     f = (dim / n0) * w / r2
     g = ((f * (phi[None, :] - phi[:, None]))[..., None] * dx).sum(axis=1)

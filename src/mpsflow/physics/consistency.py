@@ -68,7 +68,8 @@ class GradientDivergenceCorrection:
         grad = np.zeros_like(p.pos)
         model.pressure_gradient.evaluate(p.pos, pressure, nl.inner_offsets, nl.inner_indices,
                                          model.re_gradient, model.n0_gradient, model.period,
-                                         s.fluid, sources, carriers, grad)
+                                         s.fluid, sources, carriers, grad,
+                                         surface=dirichlet)
         dg = np.zeros(p.n)
         ops.vector_divergence(p.pos, grad, nl.inner_offsets, nl.inner_indices,
                               model.re_gradient, model.n0_gradient, model.period, carriers,

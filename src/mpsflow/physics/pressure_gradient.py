@@ -28,7 +28,7 @@ class MinimumPressureGradient:
     use_minimum: bool = True
 
     def evaluate(self, pos, pressure, offsets, indices, re, n0, period, active, sources,
-                 carriers, out):
+                 carriers, out, surface=None):
         ops.scalar_gradient(pos, pressure, offsets, indices, re, n0, period, active, sources,
                             self.use_minimum, out)
 
@@ -38,35 +38,46 @@ class StabilizedGradient:
     """Corrected gradient plus the close-pair repulsion (``stabilizer_radius`` in metres).
 
     The corrective matrix is used where the smallest eigenvalue of the moment matrix is
-    at least ``min_eigenvalue`` (1 on a full lattice, 1/2 at a flat surface).
+    at least ``min_eigenvalue`` (1 on a full lattice, 1/2 at a flat surface).  Unless
+    ``surface_in_minimum``, the free-surface particles (``surface``, ``p = 0``) are left out
+    of the minimum ``p_hat`` (they still repel): with them the row below a still surface,
+    which sits closer than ``d0`` to it, carries a repulsion preloaded by its whole
+    pressure (docs/model.md, section 6).
     """
 
     stabilizer_radius: float
     min_eigenvalue: float = 0.3
+    surface_in_minimum: bool = True
 
     def evaluate(self, pos, pressure, offsets, indices, re, n0, period, active, sources,
-                 carriers, out):
+                 carriers, out, surface=None):
         """``sources`` enter the corrected difference; every pressure carrier the
         repulsion, so walls always push back on close fluid particles."""
+        minimum = carriers
+        if not self.surface_in_minimum and surface is not None:
+            minimum = carriers & ~surface
         ops.stabilized_gradient(pos, pressure, offsets, indices, re, n0, period, active,
-                                sources, carriers, self.stabilizer_radius, self.min_eigenvalue,
-                                out)
+                                sources, carriers, minimum, self.stabilizer_radius,
+                                self.min_eigenvalue, out)
 
 
 # The gradient models by their name in the case schema (``pressure_gradient``): each
-# is built from the stabilizer radius in metres.  A new model is a class above (or a
-# module of its own) and one entry here; the schema takes its allowed values from this.
+# is built from the stabilizer radius in metres and whether the free surface enters the
+# minimum.  A new model is a class above (or a module of its own) and one entry here; the
+# schema takes its allowed values from this.
 GRADIENTS = {
-    "minimum": lambda stabilizer_radius: MinimumPressureGradient(True),
-    "paper": lambda stabilizer_radius: MinimumPressureGradient(False),
-    "stabilized": lambda stabilizer_radius: StabilizedGradient(stabilizer_radius),
+    "minimum": lambda stabilizer_radius, surface: MinimumPressureGradient(True),
+    "paper": lambda stabilizer_radius, surface: MinimumPressureGradient(False),
+    "stabilized": lambda stabilizer_radius, surface: StabilizedGradient(
+        stabilizer_radius, surface_in_minimum=surface),
 }
 
 
-def make_pressure_gradient(kind: str, stabilizer_radius: float):
+def make_pressure_gradient(kind: str, stabilizer_radius: float,
+                           surface_in_minimum: bool = True):
     """The gradient model named ``kind`` (one of :data:`GRADIENTS`; radius in metres)."""
     try:
-        return GRADIENTS[kind](stabilizer_radius)
+        return GRADIENTS[kind](stabilizer_radius, surface_in_minimum)
     except KeyError:
         raise ValueError(f"unknown pressure gradient '{kind}' (known: "
                          f"{', '.join(GRADIENTS)})") from None

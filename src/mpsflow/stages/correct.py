@@ -25,5 +25,5 @@ def correct(model: Model, s: State, dt: float) -> None:
     with per_particle():
         gradient.evaluate(p.pos, p.pressure, nl.inner_offsets, nl.inner_indices,
                           model.re_gradient, model.n0_gradient, model.period, s.fluid,
-                          sources, s.pressure_carrier, s.work)
+                          sources, s.pressure_carrier, s.work, surface=p.free_surface)
         stages.pressure_correction(p.pos, p.vel, s.work, s.fluid, -dt / model.density, dt)
