@@ -56,7 +56,9 @@ RHO = 1000.0
 
 # named schemes: every discretisation key the candidates differ in, set explicitly
 _PAPER = {"pressure_gradient": "minimum", "pressure_source": "density", "relaxation": 0.2,
-          "surface_walls_in_gradient": True, "stabilizer_radius": 1.0}
+          "surface_walls_in_gradient": True, "stabilizer_radius": 1.0,
+          "stabilizer_surface_minimum": True, "laplacian_correction": "none",
+          "laplacian_correction_passes": 1}
 SCHEMES: dict[str, dict] = {
     # Gotoh et al. (1999) / Koshizuka et al.: the library default
     "gotoh-1999": dict(_PAPER),
@@ -71,7 +73,14 @@ SCHEMES: dict[str, dict] = {
                              "pressure_source": "mixed", "surface_walls_in_gradient": False},
     # the paper's minimum gradient with the mixed source (Tanaka & Masunaga 2010)
     "minimum-mixed-0.05": {**_PAPER, "pressure_source": "mixed", "relaxation": 0.05},
+    # the remedy with the PPE Laplacian corrected towards the divergence of the gradient
+    # (physics/consistency.py, three solves a step) and a weak density term
+    "consistent-0.005": {**_PAPER, "pressure_gradient": "stabilized", "pressure_source": "mixed",
+                         "relaxation": 0.005, "surface_walls_in_gradient": False,
+                         "laplacian_correction": "gradient-divergence",
+                         "laplacian_correction_passes": 3},
 }
+SCHEMES["consistent-0.05"] = {**SCHEMES["consistent-0.005"], "relaxation": 0.05}
 # each of them with the Fickian shifting of Lind et al. (2012), coefficient A = 2
 SCHEMES.update({f"{name}+lind": {**scheme, "shifting": "lind", "shifting_coefficient": 2.0}
                 for name, scheme in list(SCHEMES.items())})

@@ -191,7 +191,9 @@ def mode_shape(vec, pos0, d0: float, floor: float):
     a, b = means[:-1], means[1:]
     denom = np.sqrt((a * a).sum() * (b * b).sum())
     alternate = float((a * b).sum() / denom) if denom > 0 else 0.0
+    k = int(np.argmax((disp**2).sum(axis=1)))
     return {"horizontal": round(horizontal, 3), "peak_row": int(rows[np.argmax(energy)]),
+            "peak_particle_over_d0": [round(float(c) / d0, 2) for c in pos0[k]],
             "row_energy": [round(float(e), 3) for e in energy],
             "row_mean_share": round(in_means, 3), "adjacent_row_corr": round(alternate, 3)}
 
