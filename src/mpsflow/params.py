@@ -174,11 +174,13 @@ class Parameters(Section):
         True, description="stabilized: the free surface enters p_hat of the close-pair term"
     )
     laplacian_correction: LaplacianCorrectionKind = Field(
-        "none", description="PPE: none (MPS Laplacian), or gradient-divergence (deferred "
-        "correction of it towards the divergence of the correction's gradient)"
+        "none", description="PPE Laplacian L as is, or deferred-corrected towards D G"
     )
     laplacian_correction_passes: int = Field(
         1, ge=1, le=20, description="gradient-divergence: pressure solves per step"
+    )
+    laplacian_correction_weight: float = Field(
+        1.0, gt=0.0, le=1.0, description="gradient-divergence: weight of the defect"
     )
     shifting: ShiftingKind = Field(
         "none", description="particle shifting: none, or lind (Lind et al. 2012)"

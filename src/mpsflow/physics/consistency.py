@@ -48,9 +48,13 @@ class GradientDivergenceCorrection:
     """Deferred correction of ``L`` towards ``D G`` (see the module doc), ``passes``
     solves per step, each from the pressure of the one before (the first from the last
     step's): more passes bring the step's pressure closer to the solution of ``D G p``
-    and leave less of the last step's pressure in it."""
+    and leave less of the last step's pressure in it.  ``weight < 1`` scales the defect:
+    the fixed point then keeps ``1 - weight`` of the strain, and the part of the last
+    pressure that ``D G`` does not see (which ``weight = 1`` carries on unchanged) decays
+    by ``weight`` a pass."""
 
     passes: int = 1
+    weight: float = 1.0
     active = True
 
     def defect(self, model, s, dirichlet) -> np.ndarray:
@@ -84,6 +88,8 @@ class GradientDivergenceCorrection:
         """Add the defect to the right-hand side ``rhs`` (one entry per matrix row) of the
         rows that are not Dirichlet."""
         extra = self.defect(model, s, dirichlet)
+        if self.weight != 1.0:
+            extra *= self.weight
         rows = s.rows
         keep = ~dirichlet[rows]
         rhs[keep] += extra[rows[keep]]
@@ -96,12 +102,12 @@ LAPLACIAN_CORRECTIONS = {
 }
 
 
-def make_laplacian_correction(kind: str, passes: int = 1):
+def make_laplacian_correction(kind: str, passes: int = 1, weight: float = 1.0):
     """The correction named ``kind`` (one of :data:`LAPLACIAN_CORRECTIONS`)."""
     try:
         if kind == "none":
             return NoLaplacianCorrection()
-        return LAPLACIAN_CORRECTIONS[kind](passes)
+        return LAPLACIAN_CORRECTIONS[kind](passes, weight)
     except KeyError:
         raise ValueError(f"unknown Laplacian correction '{kind}' (known: "
                          f"{', '.join(LAPLACIAN_CORRECTIONS)})") from None
