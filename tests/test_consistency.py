@@ -27,8 +27,8 @@ def test_off_by_default():
     assert p.laplacian_correction == "none"
     assert isinstance(build_model(p, case.build(p)).laplacian_correction,
                       NoLaplacianCorrection)
-    assert make_laplacian_correction("gradient-divergence", 3, 0.9) == \
-        GradientDivergenceCorrection(3, 0.9)
+    assert make_laplacian_correction("gradient-divergence", 3, 0.9, False) == \
+        GradientDivergenceCorrection(3, 0.9, False)
     with pytest.raises(ValueError):
         make_laplacian_correction("nonsense")
 

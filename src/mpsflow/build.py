@@ -118,7 +118,8 @@ def build_model(p: Parameters, setup: CaseSetup) -> Model:
         surface_walls_in_gradient=p.surface_walls_in_gradient,
         laplacian_correction=make_laplacian_correction(p.laplacian_correction,
                                                        p.laplacian_correction_passes,
-                                                       p.laplacian_correction_weight),
+                                                       p.laplacian_correction_weight,
+                                                       p.laplacian_correction_memory),
         shifting=make_shifting(p.shifting, p.shifting_coefficient, d0, p.re_gradient * d0,
                                n0_g, p.re_laplacian * d0),
     )

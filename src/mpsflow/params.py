@@ -182,6 +182,9 @@ class Parameters(Section):
     laplacian_correction_weight: float = Field(
         1.0, gt=0.0, le=1.0, description="gradient-divergence: weight of the defect"
     )
+    laplacian_correction_memory: bool = Field(
+        True, description="gradient-divergence: first pass from the last step's pressure"
+    )
     shifting: ShiftingKind = Field(
         "none", description="particle shifting: none, or lind (Lind et al. 2012)"
     )

@@ -51,10 +51,14 @@ class GradientDivergenceCorrection:
     and leave less of the last step's pressure in it.  ``weight < 1`` scales the defect:
     the fixed point then keeps ``1 - weight`` of the strain, and the part of the last
     pressure that ``D G`` does not see (which ``weight = 1`` carries on unchanged) decays
-    by ``weight`` a pass."""
+    by ``weight`` a pass.  Without ``memory`` the first pass is the plain MPS equation
+    (no defect) and the others correct it: nothing of the last step's pressure is kept,
+    and the odd-even part that ``D G`` does not see is the plain equation's, afresh each
+    step."""
 
     passes: int = 1
     weight: float = 1.0
+    memory: bool = True
     active = True
 
     def defect(self, model, s, dirichlet) -> np.ndarray:
@@ -102,12 +106,13 @@ LAPLACIAN_CORRECTIONS = {
 }
 
 
-def make_laplacian_correction(kind: str, passes: int = 1, weight: float = 1.0):
+def make_laplacian_correction(kind: str, passes: int = 1, weight: float = 1.0,
+                              memory: bool = True):
     """The correction named ``kind`` (one of :data:`LAPLACIAN_CORRECTIONS`)."""
     try:
         if kind == "none":
             return NoLaplacianCorrection()
-        return LAPLACIAN_CORRECTIONS[kind](passes, weight)
+        return LAPLACIAN_CORRECTIONS[kind](passes, weight, memory)
     except KeyError:
         raise ValueError(f"unknown Laplacian correction '{kind}' (known: "
                          f"{', '.join(LAPLACIAN_CORRECTIONS)})") from None

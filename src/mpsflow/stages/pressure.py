@@ -37,8 +37,9 @@ def solve_pressure(model: Model, s: State, dt: float) -> SolveInfo:
     s.matrix_row_lengths = np.diff(A.indptr).astype(np.int32)
     correction = model.laplacian_correction
     source = rhs.copy() if correction.active else rhs
-    for _ in range(correction.passes if correction.active else 1):
-        if correction.active:  # physics/consistency.py: from the latest pressure
+    for k in range(correction.passes if correction.active else 1):
+        if correction.active and (k > 0 or correction.memory):
+            # physics/consistency.py: the defect of the latest pressure
             rhs = source.copy()
             with per_particle():
                 correction.add_defect(model, s, p.free_surface, rhs)
