@@ -72,7 +72,13 @@ SCHEMES: dict[str, dict] = {
     # the paper's minimum gradient with the mixed source (Tanaka & Masunaga 2010)
     "minimum-mixed-0.05": {"name": "gotoh-1999",
                            "source": {"kind": "mixed", "relaxation": 0.05}},
+    # the remedy with the PPE Laplacian corrected towards the divergence of the gradient
+    # (physics/consistency.py, three solves a step) and a weak density term
+    "consistent-0.005": {"name": "stabilized-mixed", "source": {"relaxation": 0.005},
+                         "laplacian": {"correction": "gradient-divergence",
+                                       "correction_passes": 3}},
 }
+SCHEMES["consistent-0.05"] = {**SCHEMES["consistent-0.005"], "source": {"relaxation": 0.05}}
 # each of them with the Fickian shifting of Lind et al. (2012), coefficient A = 2
 SCHEMES.update({f"{name}+lind": {**scheme, "shifting": {"kind": "lind", "coefficient": 2.0}}
                 for name, scheme in list(SCHEMES.items())})

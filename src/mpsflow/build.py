@@ -30,6 +30,7 @@ from .kernels.operators import lattice_reference
 from .neighbors import NeighborList
 from .params import Parameters
 from .physics.collision import COLLISIONS
+from .physics.consistency import make_laplacian_correction
 from .physics.pressure_gradient import make_pressure_gradient
 from .physics.shifting import make_shifting
 from .physics.source import SOURCES
@@ -123,8 +124,12 @@ def build_model(p: Parameters, setup: CaseSetup) -> Model:
         lower=lower, moving_walls=tuple(setup.moving_walls),
         velocity_zones=tuple(setup.velocity_zones),
         pressure_gradient=make_pressure_gradient(sc.gradient.kind,
-                                                 sc.gradient.stabilizer_radius * d0),
+                                                 sc.gradient.stabilizer_radius * d0,
+                                                 sc.gradient.surface_minimum),
         surface_walls_in_gradient=sc.gradient.surface_walls,
+        laplacian_correction=make_laplacian_correction(
+            sc.laplacian.correction, sc.laplacian.correction_passes,
+            sc.laplacian.correction_weight, sc.laplacian.correction_memory),
         shifting=make_shifting(sc.shifting.kind, sc.shifting.coefficient, d0, re_g, n0_g,
                                re_l),
     )

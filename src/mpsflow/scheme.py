@@ -32,6 +32,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from .physics.collision import COLLISIONS
+from .physics.consistency import LAPLACIAN_CORRECTIONS
 from .physics.pressure_gradient import GRADIENTS
 from .physics.shifting import SHIFTINGS
 from .physics.source import SOURCES
@@ -51,6 +52,7 @@ SurfaceKind = Literal[tuple(SURFACES)]
 SurfacePressureKind = Literal[tuple(SURFACE_PRESSURES)]
 CollisionKind = Literal[tuple(COLLISIONS)]
 WallKind = Literal[tuple(WALL_TREATMENTS)]
+LaplacianCorrectionKind = Literal[tuple(LAPLACIAN_CORRECTIONS)]
 
 
 class Part(BaseModel):
@@ -92,12 +94,27 @@ class GradientPart(Part):
     surface_walls: bool = Field(
         True, description="walls on the free surface enter the pressure gradient"
     )
+    surface_minimum: bool = Field(
+        True, description="stabilized: the free surface enters p_hat of the close-pair term"
+    )
 
 
 class LaplacianPart(Part):
     """The Laplacian of the viscous term and of the pressure equation (eq. 5)."""
 
     radius: float = Field(3.1, gt=1.0, le=6.0, description="radius of the Laplacian, in d0")
+    correction: LaplacianCorrectionKind = Field(
+        "none", description="PPE Laplacian L as is, or deferred-corrected towards D G"
+    )
+    correction_passes: int = Field(
+        1, ge=1, le=20, description="gradient-divergence: pressure solves per step"
+    )
+    correction_weight: float = Field(
+        1.0, gt=0.0, le=1.0, description="gradient-divergence: weight of the defect"
+    )
+    correction_memory: bool = Field(
+        True, description="gradient-divergence: first pass from the last step's pressure"
+    )
 
 
 class FreeSurfacePart(Part):
