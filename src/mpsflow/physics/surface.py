@@ -72,7 +72,8 @@ class ExtrapolatedSurfacePressure:
         sources = carriers & ~(surface & solid)
         gradient = np.zeros_like(pos)
         ops.stabilized_gradient(pos, pressure, offsets, indices, re, n0, period, active,
-                                sources, sources, 0.0, self.min_eigenvalue, gradient)
+                                sources, sources, sources, 0.0, self.min_eigenvalue,
+                                gradient)
         np.multiply(0.5 * self.d0, np.sqrt((gradient * gradient).sum(axis=1)), out=out)
         out[~active] = 0.0
         return out
