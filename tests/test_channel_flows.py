@@ -194,7 +194,9 @@ def test_poiseuille_startup_centre_velocity(poiseuille_startup_run, t):
 
 @pytest.mark.xfail(strict=True, reason="no-slip plane 0.67 d0 outside the walls: at L/25 the "
                    "centre velocity is +4.3 % (t = 0.1125 s) and +7.6 % (t = 0.225 s) high; "
-                   "the error falls as d0 (see the validation run at L/80)")
+                   "the error falls as d0 (see the validation run at L/80); mirror walls "
+                   "(scheme.walls.kind = 'mirror', tests/test_mirror_walls.py) meet it, the "
+                   "default scheme's particle walls do not")
 @pytest.mark.parametrize("t", LATE)
 def test_poiseuille_startup_centre_velocity_late(poiseuille_startup_run, t):
     assert abs(_poiseuille_centre_error(poiseuille_startup_run, t)) <= 0.03
