@@ -90,3 +90,17 @@ def test_a_run_writes_the_scheme_in_full(tmp_path):
     assert cli.main(args) == 0
     written = json.loads((out / "parameters.json").read_text())["parameters"]["scheme"]
     assert written == Scheme.named("stabilized-mixed").model_dump()
+
+
+def test_a_resumed_run_keeps_the_scheme_it_was_written_with(tmp_path):
+    from mpsflow.simulation import resume
+
+    out = tmp_path / "run"
+    args = ["run", "dam-break", "--quiet", "--out", str(out), "--end-time", "0.004",
+            "--set", "particle_distance=0.0292", "--set", "scheme.shifting.kind=lind",
+            "--set", "output.checkpoint_steps=1"]
+    assert cli.main(args) == 0
+    sim = resume(out, end_time=0.008)
+    assert sim.params.scheme.shifting.kind == "lind"
+    assert sim.params.scheme == resolve_parameters(
+        "dam-break", ["particle_distance=0.0292", "scheme.shifting.kind=lind"]).scheme
