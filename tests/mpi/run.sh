@@ -2,7 +2,7 @@
 # The distributed engine's checks under MPI, on 2 and 4 ranks (4 oversubscribed where
 # the machine has fewer cores), each under a time limit so that a hang is a failure:
 # agreement with the serial run in 2D and 3D (and with shifting, the mixed source, SPS),
-# of periodic channels with a moving wall, repeatability, the command's output, and
+# of periodic channels with a moving wall (and mirror walls), repeatability, the command's output, and
 # the abort of every rank when one fails.  Run from the repository root.
 set -euo pipefail
 MPIEXEC=(mpiexec --oversubscribe)
@@ -20,6 +20,8 @@ timeout "$LIMIT" "${MPIEXEC[@]}" -n 4 python tests/mpi/dam_break_agreement.py \
     --set turbulence=sps --set scheme.gradient.kind=stabilized
 # periodic channels, one with a moving wall, on an odd number of ranks
 timeout "$LIMIT" "${MPIEXEC[@]}" -n 3 python tests/mpi/channel_agreement.py
+timeout "$LIMIT" "${MPIEXEC[@]}" -n 3 python tests/mpi/channel_agreement.py \
+    --set scheme.walls.kind=mirror
 timeout "$LIMIT" "${MPIEXEC[@]}" -n 2 python tests/mpi/cli_run.py
 log=$(mktemp)
 set +e
