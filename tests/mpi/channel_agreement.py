@@ -46,7 +46,7 @@ def check(name: str, comm, sets: tuple[str, ...] = ()) -> None:
     dx = float(np.abs(got["pos"] - p.pos).max()) / d0
     dv = float(np.abs(got["vel"] - p.vel).max() / np.abs(p.vel).max())
     dp = float(np.abs(got["pressure"] - p.pressure).max() / np.abs(p.pressure).max())
-    print(f"{name} {' '.join(sets)} on {comm.Get_size()} ranks: {p.n} particles, {STEPS} steps, "
+    print(f"{' '.join([name, *sets])} on {comm.Get_size()} ranks: {p.n} particles, {STEPS} steps, "
           f"{run.rebuilds} rebuilds; max |dx| = {dx:.3g} d0, |du| = {dv:.3g} u_max, "
           f"|dp| = {dp:.3g} p_max")
     assert np.array_equal(got["id"], np.arange(p.n))

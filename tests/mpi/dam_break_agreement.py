@@ -104,7 +104,7 @@ def main() -> int:
     dpos = float(np.abs(a["pos"] - p.pos).max()) / d0
     dp = float(np.abs(a["pressure"] - p.pressure).max()) / rho_g_h
     same = all(np.array_equal(a[k], again[k]) for k in a)
-    print(f"{args.case} {' '.join(sets)} on {comm.Get_size()} ranks: {p.n} particles, "
+    print(f"{' '.join([args.case, *sets])} on {comm.Get_size()} ranks: {p.n} particles, "
           f"{sim.state.step} steps (distributed {first.step_count}, "
           f"{first.rebuilds} rebuilds), {seconds:.1f} s (serial {serial_seconds:.1f} s); "
           f"max |dx| = {dpos:.3g} d0, "
