@@ -104,7 +104,8 @@ def abort(comm, exc: BaseException) -> None:
 
 def run_distributed(params, setup, out: Path, prepare, quiet: bool) -> int:
     """Run ``setup`` on the ranks of ``COMM_WORLD`` with output in ``out`` (``prepare(out)``
-    empties it, on rank 0); return the exit status (0, or 2 for bad input)."""
+    empties it, on rank 0), rank 0 showing the progress unless ``quiet``; return the
+    exit status (0, 2 for bad input, 3 for a health stop)."""
     from .distributed import DistributedRun, world
 
     try:
@@ -130,13 +131,24 @@ def run_distributed(params, setup, out: Path, prepare, quiet: bool) -> int:
                   file=sys.stderr, flush=True)
         iterations: list[int] = []
         traffic = np.zeros(2, dtype=np.int64)
+        progress = None
+        if rank == 0 and not quiet:
+            from ..progress import Progress
+
+            progress = Progress(params.end_time, run.time)
 
         def after(r, info) -> None:
             iterations.append(info.solve.iterations)
             traffic[:] += r.exchange.counters()
+            if progress is not None:
+                progress(r, info)
 
         t0 = time.perf_counter()
-        steps = run.run(writer=writer, on_step=after)
+        try:
+            steps = run.run(writer=writer, on_step=after)
+        finally:
+            if progress is not None:
+                progress.close()
         wall = time.perf_counter() - t0
         total = comm.allreduce(traffic)  # NumPy arrays: summed element by element
     except SimulationError as exc:  # found by every rank at once (check_health)
