@@ -21,7 +21,7 @@ import numpy as np
 from mpi4py import MPI
 
 from mpsflow import config
-from mpsflow.parallel.distributed import DistributedRun
+from mpsflow.parallel.distributed import REBALANCE, DistributedRun
 from mpsflow.parallel.run import abort
 from mpsflow.simulation import Simulation
 
@@ -44,10 +44,11 @@ def parameters(name: str, d0: float | None = None, sets: tuple[str, ...] = ()):
     return params, config.build_setup(case, params)
 
 
-def distributed(name: str, comm, d0: float | None = None, sets: tuple[str, ...] = ()):
+def distributed(name: str, comm, d0: float | None = None, sets: tuple[str, ...] = (),
+                rebalance: float | None = REBALANCE):
     params, setup = parameters(name, d0, sets)
     _, end, steps = CASES[name]
-    run = DistributedRun(params, setup, comm)
+    run = DistributedRun(params, setup, comm, rebalance=rebalance)
     traffic = []
 
     def count(r, info):
@@ -82,13 +83,16 @@ def main() -> int:
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="a parameter of both runs, as mpsflow run --set (repeatable; "
                     "not solver.*, which this script sets)")
+    ap.add_argument("--rebalance", type=float, default=REBALANCE, metavar="X",
+                    help="cut anew at a rebuild where a rank holds more than X times the "
+                         f"mean (default {REBALANCE}; 1 cuts at every rebuild)")
     args = ap.parse_args()
     d0 = args.particle_distance
     sets = tuple(args.set)
     comm = MPI.COMM_WORLD
-    first, traffic, seconds = distributed(args.case, comm, d0, sets)
+    first, traffic, seconds = distributed(args.case, comm, d0, sets, args.rebalance)
     a = first.gather()
-    again = distributed(args.case, comm, d0, sets)[0].gather()
+    again = distributed(args.case, comm, d0, sets, args.rebalance)[0].gather()
     messages = comm.allreduce(traffic[:, 0].sum()) / max(len(traffic), 1)
     nbytes = comm.allreduce(traffic[:, 1].sum()) / max(len(traffic), 1)
     if comm.Get_rank() != 0:
@@ -106,7 +110,8 @@ def main() -> int:
     same = all(np.array_equal(a[k], again[k]) for k in a)
     print(f"{' '.join([args.case, *sets])} on {comm.Get_size()} ranks: {p.n} particles, "
           f"{sim.state.step} steps (distributed {first.step_count}, "
-          f"{first.rebuilds} rebuilds), {seconds:.1f} s (serial {serial_seconds:.1f} s); "
+          f"{first.rebuilds} rebuilds, {first.repartitions} new cuts), {seconds:.1f} s "
+          f"(serial {serial_seconds:.1f} s); "
           f"max |dx| = {dpos:.3g} d0, "
           f"max |dp| = {dp:.3g} rho g H; repeat identical: {same}; per step "
           f"{messages:.1f} messages, {nbytes / 1e3:.1f} kB (all ranks)")

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The distributed engine's checks under MPI, on 2, 3 and 4 ranks (oversubscribed where
 # the machine has fewer cores), each under a time limit so that a hang is a failure:
-# agreement with the serial run in 2D and 3D (and with shifting, the mixed source, SPS),
+# agreement with the serial run in 2D and 3D (and with shifting, the mixed source, SPS,
+# a new cut at every rebuild),
 # of periodic channels with a moving wall (and with mirror walls), repeatability, the
 # command's output, and the abort of every rank when one fails.  Run from the
 # repository root.
@@ -19,6 +20,8 @@ timeout "$LIMIT" "${MPIEXEC[@]}" -n 4 python tests/mpi/dam_break_agreement.py \
     --set scheme.shifting.kind=lind --set scheme.source.kind=mixed
 timeout "$LIMIT" "${MPIEXEC[@]}" -n 4 python tests/mpi/dam_break_agreement.py \
     --set turbulence=sps --set scheme.gradient.kind=stabilized
+# a new cut of the domain at every rebuild (particles from any rank to any rank)
+timeout "$LIMIT" "${MPIEXEC[@]}" -n 4 python tests/mpi/dam_break_agreement.py --rebalance 1
 # periodic channels, one with a moving wall, on an odd number of ranks
 timeout "$LIMIT" "${MPIEXEC[@]}" -n 3 python tests/mpi/channel_agreement.py
 timeout "$LIMIT" "${MPIEXEC[@]}" -n 3 python tests/mpi/channel_agreement.py \

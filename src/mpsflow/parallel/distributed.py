@@ -21,7 +21,9 @@ are never read before they are overwritten, so the owned particles' results are 
 serial run's up to the order of the sums.  The neighbour lists are rebuilt when a
 particle of any rank has moved more than ``skin / 2`` (the serial test, made
 collective); at a rebuild the particles migrate to their owners and the halo is built
-anew.  The pressure equation is solved by :class:`.pressure.DistributedPetscCG`, the
+anew; where the largest rank then holds more than ``rebalance`` (1.25) times the mean
+count, the domain is cut anew first and the particles go to their new owners.  The
+pressure equation is solved by :class:`.pressure.DistributedPetscCG`, the
 time step is the smallest over the ranks, and the particle count by kind and the set
 of particle ids are checked after every step (:class:`ParticlesLost`), as are finite
 values and the solver's convergence (:meth:`DistributedRun.check_health`).
@@ -31,8 +33,7 @@ every migration); velocity zones and the periodic wrap act on each particle by i
 position, so halo copies follow their owners.  Not distributed (a one-line
 :class:`~mpsflow.errors.ParameterError`): zones that keep state per particle (the
 jet's kinematic zone).  The SPS closure reads the velocity gradient and the stress at
-neighbours within its one call; it refreshes both through its ``halo`` hook.  The
-partition is the initial one for the whole run.
+neighbours within its one call; it refreshes both through its ``halo`` hook.
 """
 
 from __future__ import annotations
@@ -64,8 +65,12 @@ from ..stages.shift import shift
 from ..stages.time_step import stable_dt
 from ..state import State, StepInfo
 from .exchange import Exchange, take
-from .partition import rcb
+from .partition import PartitionError, rcb
 from .pressure import DistributedPetscCG
+
+# the largest rank's share of the particles, over the mean, above which a rebuild of
+# the neighbour lists cuts the domain anew (RCB of the particles where they are now)
+REBALANCE = 1.25
 
 # what the state holds per particle beyond the particles' arrays and a later step reads:
 # the closure's eddy viscosity (the next time step) and SPS energy (outputs)
@@ -119,7 +124,8 @@ class DistributedRun:
     ``ids``) and then its halo, as one :class:`~mpsflow.state.State` of the serial step.
     """
 
-    def __init__(self, params: Parameters, setup: CaseSetup, comm=None):
+    def __init__(self, params: Parameters, setup: CaseSetup, comm=None,
+                 rebalance: float | None = REBALANCE):
         self.comm = world() if comm is None else comm
         try:
             petsc()
@@ -150,6 +156,8 @@ class DistributedRun:
         self.neighbors = parts.state.neighbors
         self.time, self.step_count = params.start_time, 0
         self.rebuilds = 0
+        self.rebalance = rebalance
+        self.repartitions = 0
         mine = self.partition.owner(particles.pos) == self.rank
         self._localise(take(arrays, mine))
         self.check_particles()
@@ -196,9 +204,34 @@ class DistributedRun:
         moved = max_displacement_sq(pos[:n], nl.reference[:n], nl.period) > limit * limit
         if not self.exchange.any(moved):
             return False
-        self._localise(self.exchange.migrate(self.owned()))
+        partition = self._new_partition()
+        if partition is None:
+            owned = self.exchange.migrate(self.owned())
+        else:
+            owned = self.exchange.repartition(self.owned(), partition)
+            self.partition = partition
+            self.repartitions += 1
+        self._localise(owned)
         self.rebuilds += 1
         return True
+
+    def _new_partition(self):
+        """A new RCB cut of all ranks' particles where the largest rank holds more than
+        ``rebalance`` times the mean (and a cut can be made), else None."""
+        if self.rebalance is None or self.comm.Get_size() == 1:
+            return None
+        counts = np.array(self.comm.allgather(self.n_owned))
+        if counts.max() <= self.rebalance * counts.mean():
+            return None
+        mine = self.state.particles.pos[:self.n_owned]
+        pos = np.concatenate(self.comm.allgather(mine))
+        self.exchange.messages += self.comm.Get_size() - 1
+        self.exchange.bytes += (self.comm.Get_size() - 1) * mine.nbytes
+        try:
+            return rcb(pos, self.partition.cell, self.comm.Get_size(),
+                       directions=self.model.period == 0.0)
+        except PartitionError:  # the same on every rank: keep the old cut
+            return None
 
     def check_particles(self) -> None:
         """Raise :class:`ParticlesLost` unless the owned particles of all ranks are

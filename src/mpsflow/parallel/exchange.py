@@ -8,6 +8,7 @@ particle moves more than ``skin / 2``, so the halo holds every particle within
 
 - :meth:`Exchange.migrate` sends every owned particle whose cell now lies in another
   rank's box to that rank (all its per-particle arrays, the global ``id`` among them);
+  :meth:`Exchange.repartition` does so for a new partition (any rank to any rank);
 - :meth:`Exchange.build_halo` sends each neighbour rank the owned particles within one
   cell of its box and keeps those send lists;
 - :meth:`Exchange.refresh` copies fields from the owners to the halo copies after a
@@ -95,6 +96,25 @@ class Exchange:
                                 "further than a cell since the last rebuild")
         came = self._swap({r: take(arrays, owner == r) for r in self.neighbours})
         mine = join([take(arrays, owner == self.rank), *came])
+        return take(mine, np.argsort(mine["id"], kind="stable"))
+
+    def repartition(self, arrays: dict[str, np.ndarray],
+                    partition: Partition) -> dict[str, np.ndarray]:
+        """The particles this rank owns in ``partition``, a new cut of the same ranks:
+        every particle goes to its new owner, whichever rank that is (one all-to-all),
+        sorted by ``id``.  This exchange then serves ``partition``; build the halo
+        next."""
+        owner = partition.owner(arrays["pos"])
+        size = self.comm.Get_size()
+        outgoing = [take(arrays, owner == r) for r in range(size)]
+        came = self.comm.alltoall(outgoing)
+        for r in range(size):
+            if r != self.rank:
+                self.messages += 1
+                self.bytes += sum(a.nbytes for a in outgoing[r].values())
+        self.partition = partition
+        self.neighbours = neighbour_ranks(partition, self.rank)
+        mine = join(came)
         return take(mine, np.argsort(mine["id"], kind="stable"))
 
     def build_halo(self, owned: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
