@@ -1,11 +1,10 @@
 #!/usr/bin/env bash
 # The distributed engine's checks under MPI, on 2, 3 and 4 ranks (oversubscribed where
 # the machine has fewer cores), each under a time limit so that a hang is a failure:
-# agreement with the serial run in 2D and 3D (and with shifting, the mixed source, SPS,
-# a new cut at every rebuild),
-# of periodic channels with a moving wall (and with mirror walls), repeatability, the
-# command's output, and the abort of every rank when one fails.  Run from the
-# repository root.
+# agreement with the serial run in 2D and 3D (also with shifting, the mixed source, SPS
+# and a new cut of the domain at every rebuild), of periodic channels with a moving wall
+# (and with mirror walls), repeatability, the command's output, and the abort of every
+# rank when one fails.  Run from the repository root.
 set -euo pipefail
 MPIEXEC=(mpiexec --oversubscribe)
 if [ "$(id -u)" = 0 ]; then MPIEXEC+=(--allow-run-as-root); fi
