@@ -14,6 +14,7 @@ predict, collide, correct     positions and velocities
 shift (when on)               positions
 number density                number density (the free-surface flags follow from it)
 pressure solve                pressure
+SPS velocity gradient, stress the gradient, the stress (inside the closure)
 ============================  ==========================================
 
 The values a stage computes at halo particles (from their incomplete neighbourhoods)
@@ -122,6 +123,8 @@ class DistributedRun:
 
     ``state`` holds this rank's particles (owned first, ``n_owned`` of them, sorted by
     ``ids``) and then its halo, as one :class:`~mpsflow.state.State` of the serial step.
+    ``rebalance``: the largest rank's count over the mean above which a rebuild cuts
+    the domain anew (None: never; 1: at every rebuild).
     """
 
     def __init__(self, params: Parameters, setup: CaseSetup, comm=None,
