@@ -135,6 +135,9 @@ class ManyRanks:
     def Get_rank(self):
         return 0
 
+    def allgather(self, value):  # this rank's part: the others would find the same
+        return [value]
+
 
 def run_cli(monkeypatch, capsys, tmp_path, *extra):
     from mpsflow.cli import main
@@ -169,6 +172,24 @@ def test_missing_petsc4py_or_mpi4py_is_exit_2_and_one_line(monkeypatch, capsys, 
     monkeypatch.setitem(sys.modules, "mpi4py", None)
     code, out, lines = run_cli(monkeypatch, capsys, tmp_path)
     assert code == 2 and len(lines) == 1 and "needs mpi4py" in lines[0], lines
+
+
+def test_bad_input_on_another_rank_stops_this_one_too():
+    from mpsflow.parallel.distributed import DistributedRun
+    from mpsflow.parallel.partition import PartitionError
+
+    class OtherRankFailed:  # one rank, told that another could not cut the case
+        def Get_size(self):
+            return 1
+
+        def Get_rank(self):
+            return 0
+
+        def allgather(self, value):
+            return [value, (True, "cannot split the particles into 2 ranks")]
+
+    with pytest.raises(PartitionError, match="cannot split"):
+        DistributedRun(*case(), OtherRankFailed())
 
 
 def test_other_ranks_print_nothing(monkeypatch, capsys, tmp_path):

@@ -130,26 +130,29 @@ class DistributedRun:
     def __init__(self, params: Parameters, setup: CaseSetup, comm=None,
                  rebalance: float | None = REBALANCE):
         self.comm = world() if comm is None else comm
-        try:
-            petsc()
-        except ParameterError:
-            raise ParameterError("a run on several MPI ranks needs petsc4py, which cannot "
-                                 "be imported; install PETSc and petsc4py with "
-                                 "scripts/install-petsc.sh, or run on one rank") from None
         self.rank = self.comm.Get_rank()
-        parts = build(params, setup)
+        # what can go wrong before the first message, decided by all ranks together, so
+        # that a rank that fails here does not leave the others waiting for it
+        try:
+            parts, partition = self._prepare(params, setup)
+            failure = None
+        except (ParameterError, PartitionError) as exc:
+            failure = exc
+        failures = self.comm.allgather(None if failure is None else
+                                       (type(failure) is PartitionError, str(failure)))
+        if failure is not None:
+            raise failure
+        for partition_error, text in filter(None, failures):
+            raise (PartitionError if partition_error else ParameterError)(text)
         self.params = params
         self.schedule = parts.schedule
-        check_distributable(parts.model)
         self.exchange = None  # made below; the closure refreshes through it
         self.model = parts.model
         if isinstance(parts.model.closure, SPS):
             self.model = replace(parts.model, closure=replace(
                 parts.model.closure, halo=lambda a: self.exchange.refresh(a)))
         particles = parts.state.particles
-        cell = params.cutoff + params.skin * params.particle_distance
-        self.partition = rcb(particles.pos, cell, self.comm.Get_size(),
-                             directions=self.model.period == 0.0)
+        self.partition = partition
         self.exchange = Exchange(self.comm, self.partition)
         arrays = {**particles.arrays(), **{k: getattr(parts.state, k) for k in CARRIED},
                   "id": np.arange(particles.n, dtype=np.int64)}
@@ -164,6 +167,22 @@ class DistributedRun:
         mine = self.partition.owner(particles.pos) == self.rank
         self._localise(take(arrays, mine))
         self.check_particles()
+
+    def _prepare(self, params: Parameters, setup: CaseSetup):
+        """``(parts, partition)``: the case's parts and their cut into this
+        communicator's ranks, or the :class:`ParameterError` or :class:`PartitionError`
+        of bad input."""
+        try:
+            petsc()
+        except ParameterError:
+            raise ParameterError("a run on several MPI ranks needs petsc4py, which cannot "
+                                 "be imported; install PETSc and petsc4py with "
+                                 "scripts/install-petsc.sh, or run on one rank") from None
+        parts = build(params, setup)
+        check_distributable(parts.model)
+        cell = params.cutoff + params.skin * params.particle_distance
+        return parts, rcb(parts.state.particles.pos, cell, self.comm.Get_size(),
+                          directions=parts.model.period == 0.0)
 
     # ------------------------------------------------------------ the particles
     def _localise(self, owned: dict[str, np.ndarray]) -> None:
