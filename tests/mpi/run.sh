@@ -3,8 +3,9 @@
 # the machine has fewer cores), each under a time limit so that a hang is a failure:
 # agreement with the serial run in 2D and 3D (also with shifting, the mixed source, SPS
 # and a new cut of the domain at every rebuild), of periodic channels with a moving wall
-# (and with mirror walls), repeatability, the command's output, and the abort of every
-# rank when one fails.  Run from the repository root.
+# (and with mirror walls), repeatability, the command's output, exit status 2 on every
+# rank when one finds bad input, and the abort of every rank when one fails.  Run from
+# the repository root.
 set -euo pipefail
 MPIEXEC=(mpiexec --oversubscribe)
 if [ "$(id -u)" = 0 ]; then MPIEXEC+=(--allow-run-as-root); fi
@@ -26,6 +27,7 @@ timeout "$LIMIT" "${MPIEXEC[@]}" -n 3 python tests/mpi/channel_agreement.py
 timeout "$LIMIT" "${MPIEXEC[@]}" -n 3 python tests/mpi/channel_agreement.py \
     --set scheme.walls.kind=mirror
 timeout "$LIMIT" "${MPIEXEC[@]}" -n 2 python tests/mpi/cli_run.py
+timeout 300 "${MPIEXEC[@]}" -n 2 python tests/mpi/bad_input.py
 log=$(mktemp)
 set +e
 timeout 300 "${MPIEXEC[@]}" -n 2 python tests/mpi/abort.py >"$log" 2>&1
