@@ -229,3 +229,4 @@ def test_the_output_in_pieces_reads_back_as_the_serial_output(tmp_path):
         assert np.array_equal(a["id"], b["id"]) and np.array_equal(a["kind"], b["kind"])
         np.testing.assert_allclose(a["points"], b["points"], rtol=0, atol=1e-9 * D0)
     assert dist.summary["ranks"] == 1 and dist.summary["steps"] > 0
+    assert dist.summary["repartitions"] == 0  # one rank is never cut anew

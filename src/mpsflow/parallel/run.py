@@ -161,6 +161,7 @@ def run_distributed(params, setup, out: Path, prepare, quiet: bool) -> int:
         summary = {"mpsflow_version": __version__, "case": params.case, "ranks":
                    comm.Get_size(), "steps": steps, "time": run.time, "wall_seconds": wall,
                    "particles": n, "neighbor_rebuilds": run.rebuilds,
+                   "repartitions": run.repartitions,
                    "solver_iterations_mean": float(np.mean(iterations)) if steps else 0.0,
                    "solver_iterations_max": int(max(iterations, default=0)),
                    "messages_per_step": float(total[0] / max(steps, 1)),
