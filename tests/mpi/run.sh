@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
-# The distributed engine's checks under MPI, on 2 and 4 ranks (4 oversubscribed where
+# The distributed engine's checks under MPI, on 2, 3 and 4 ranks (oversubscribed where
 # the machine has fewer cores), each under a time limit so that a hang is a failure:
-# agreement with the serial run in 2D and 3D (and with shifting, the mixed source, SPS),
-# of periodic channels with a moving wall, repeatability, the command's output, and
-# the abort of every rank when one fails.  Run from the repository root.
+# agreement with the serial run in 2D and 3D (also with shifting, the mixed source, SPS
+# and a new cut of the domain at every rebuild), of periodic channels with a moving wall
+# (and with mirror walls), repeatability, the command's output, exit status 2 on every
+# rank when one finds bad input, and the abort of every rank when one fails.  Run from
+# the repository root.
 set -euo pipefail
 MPIEXEC=(mpiexec --oversubscribe)
 if [ "$(id -u)" = 0 ]; then MPIEXEC+=(--allow-run-as-root); fi
@@ -18,9 +20,14 @@ timeout "$LIMIT" "${MPIEXEC[@]}" -n 4 python tests/mpi/dam_break_agreement.py \
     --set scheme.shifting.kind=lind --set scheme.source.kind=mixed
 timeout "$LIMIT" "${MPIEXEC[@]}" -n 4 python tests/mpi/dam_break_agreement.py \
     --set turbulence=sps --set scheme.gradient.kind=stabilized
+# a new cut of the domain at every rebuild (particles from any rank to any rank)
+timeout "$LIMIT" "${MPIEXEC[@]}" -n 4 python tests/mpi/dam_break_agreement.py --rebalance 1
 # periodic channels, one with a moving wall, on an odd number of ranks
 timeout "$LIMIT" "${MPIEXEC[@]}" -n 3 python tests/mpi/channel_agreement.py
+timeout "$LIMIT" "${MPIEXEC[@]}" -n 3 python tests/mpi/channel_agreement.py \
+    --set scheme.walls.kind=mirror
 timeout "$LIMIT" "${MPIEXEC[@]}" -n 2 python tests/mpi/cli_run.py
+timeout 300 "${MPIEXEC[@]}" -n 2 python tests/mpi/bad_input.py
 log=$(mktemp)
 set +e
 timeout 300 "${MPIEXEC[@]}" -n 2 python tests/mpi/abort.py >"$log" 2>&1
