@@ -107,6 +107,16 @@ def test_what_is_not_distributed_is_a_one_line_parameter_error():
     with pytest.raises(ParameterError, match="velocity zones only") as err:
         check_distributable(stateful_zone)
     assert "\n" not in str(err.value)
+    # the parts that read gradients at the halo before the solve
+    from mpsflow.build import build_model
+
+    for part, match in (({"free_surface": {"pressure": "extrapolated"}}, "pressure = 'zero'"),
+                        ({"laplacian": {"correction": "gradient-divergence"}},
+                         "correction = 'none'")):
+        params, setup = case(scheme=part)
+        with pytest.raises(ParameterError, match=match):
+            check_distributable(build_model(params, setup))
+    check_distributable(build_model(*case()))
 
 
 def test_sps_on_one_rank_is_the_serial_run():

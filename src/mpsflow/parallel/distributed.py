@@ -51,6 +51,7 @@ from ..neighbors import max_displacement_sq, wrap_periodic
 from ..params import Parameters
 from ..particles import KIND_NAMES, Particles
 from ..physics.sps import SPS, Laminar
+from ..physics.surface import ZeroSurfacePressure
 from ..physics.walls import VelocityZone
 from ..simulation import following, landing_dt
 from ..solvers.petsc import petsc
@@ -102,6 +103,14 @@ def check_distributable(model) -> None:
     if not isinstance(model.closure, Laminar | SPS):
         raise ParameterError(f"a run on several MPI ranks does not support the closure "
                              f"{type(model.closure).__name__}; run it on one rank")
+    # parts that read pressure gradients at the halo's particles before the solve, where
+    # their neighbourhoods are incomplete (no refresh for them yet)
+    if not isinstance(model.surface_pressure, ZeroSurfacePressure):
+        raise ParameterError("a run on several MPI ranks supports scheme.free_surface."
+                             "pressure = 'zero' only; run it on one rank")
+    if getattr(model.laplacian_correction, "active", False):
+        raise ParameterError("a run on several MPI ranks supports scheme.laplacian."
+                             "correction = 'none' only; run it on one rank")
 
 
 @dataclass
