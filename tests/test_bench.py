@@ -143,3 +143,29 @@ def test_capture_systems_keeps_consecutive_pressure_systems():
     assert "solve" not in vars(sim.state.solver)  # the solver is its own again
     with pytest.raises(ValueError, match="unknown case 'nope'"):
         bench.capture_systems("nope", 0.0, 0, 1)
+
+
+def test_bench_on_ranks_splits_each_step_into_its_parts():
+    # mpsflow bench --ranks: a coarse dam break on 2 ranks, 3 timed steps; the parts are
+    # the whole step (largest over the ranks of each), the exchange's traffic is counted
+    import shutil
+
+    pytest.importorskip("mpi4py", reason="the distributed engine needs mpi4py")
+    pytest.importorskip("petsc4py", reason="the distributed engine needs petsc4py")
+    if shutil.which("mpiexec") is None:
+        pytest.skip("no mpiexec")
+    from mpsflow.perf import ranks
+
+    spec = {"name": "dam-break-tiny", "case": "dam-break", "particle_distance": 0.146 / 16,
+            "steps": 3, "from_time": 0.0, "overrides": []}
+    r = ranks.run_ranks(spec, 2, timeout=300)
+    assert "error" not in r, r
+    assert r["ranks"] == 2 and r["steps"] == 3
+    assert r["particles"] == get_case("dam-break").build(
+        get_case("dam-break").parameters(particle_distance=0.146 / 16)).particles.n
+    mean = r["parts_mean"]
+    assert sum(mean.values()) == pytest.approx(r["seconds_per_step"]["mean"], rel=1e-9)
+    assert all(v >= 0.0 for v in mean.values())
+    assert r["messages_per_step"] > 0 and r["bytes_per_step"] > 0
+    assert r["solver_iterations_mean"] >= 1
+    assert r["particles_per_rank_max_over_mean"] >= 1.0

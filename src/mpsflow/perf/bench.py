@@ -523,6 +523,37 @@ def run_benchmarks(quick: bool = False, json_path: str | os.PathLike[str] | None
     return records
 
 
+def run_rank_benchmarks(ranks: list[int], quick: bool = False,
+                        json_path: str | os.PathLike[str] | None = None,
+                        cases: list[str] | None = None, overrides: dict | None = None,
+                        echo=print, from_time: float = 0.0) -> list[dict]:
+    """:mod:`mpsflow.perf.ranks` for each chosen case (as :func:`run_benchmarks`) on each
+    of ``ranks``; return (and with ``json_path`` write) the records."""
+    from . import ranks as rank_bench
+
+    chosen = [c for c in CASES if (c.quick or not quick)] if not cases else [
+        c for c in CASES if c.name in cases or c.case in cases]
+    if cases and not chosen:
+        known = ", ".join(c.name for c in CASES)
+        raise ValueError(f"no benchmark named {', '.join(cases)} (known: {known})")
+    records = []
+    for case in chosen:
+        spec = _spec(case, 1, quick, dict(overrides or {}), None, from_time)
+        for r in ranks:
+            if isinstance(spec, str):
+                record = {"name": case.name, "case": case.case, "ranks": r, "error": spec}
+            else:
+                record = rank_bench.run_ranks(spec, r)
+            records.append(record)
+            if echo is not None:
+                echo(json.dumps(record, sort_keys=True))
+    if json_path is not None:
+        Path(json_path).write_text(json.dumps(records, indent=2, sort_keys=True) + "\n")
+    if echo is not None:
+        echo(rank_bench.summary_table(records))
+    return records
+
+
 def summary_table(records: list[dict]) -> str:
     head = (f"{'benchmark':<20} {'thr':>3} {'N':>8} {'us/p-step':>9} {'mean':>7} "
             f"{'iters':>6} {'solve%':>6} {'B/particle':>10}")
@@ -582,6 +613,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="advance each case, untimed, to this physical time and time "
                              "the steps from there (a developed flow instead of the "
                              "initial lattice)")
+    parser.add_argument("--ranks", type=int, nargs="+", metavar="R",
+                        help="strong scaling of the distributed engine on these rank "
+                             "counts, each under mpiexec (mpsflow.perf.ranks; needs MPI "
+                             "and PETSc): seconds per step split into compute, halo, "
+                             "rebuild, solve and checks")
     parser.add_argument("--solver", metavar="METHOD",
                         help="pressure solver for every case: solver.method (amg-cg, cg, "
                              "jacobi-cg or pyamg-cg; amg is amg-cg)")
@@ -597,6 +633,10 @@ def main(args: argparse.Namespace) -> int:
         key, _, value = item.partition("=")
         overrides[key] = parse_value(value)
     threads = tuple(int(t) for t in str(args.threads).split(","))
+    if args.ranks:
+        run_rank_benchmarks(args.ranks, args.quick, args.json, args.cases, overrides,
+                            from_time=args.from_time)
+        return 0
     run_benchmarks(args.quick, args.json, args.cases, threads, overrides, args.solver,
                    interleave=args.interleave, machine=args.machine,
                    from_time=args.from_time)
