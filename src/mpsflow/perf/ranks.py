@@ -92,7 +92,7 @@ def run_worker(spec: dict) -> dict | None:
         run.advance(min(spec["from_time"], params.end_time))
     run.advance(params.end_time)  # compiles, builds the first preconditioner
     clock = _Clock(run)
-    messages0, bytes0 = run.exchange.counters()
+    run.exchange.counters()  # counts since the last call: start from here
     iterations = []
     owned, halo = [], []
     for _ in range(spec["steps"]):
@@ -102,8 +102,7 @@ def run_worker(spec: dict) -> dict | None:
         iterations.append(info.solve.iterations)
         owned.append(run.n_owned)
         halo.append(run.state.particles.n - run.n_owned)
-    messages, nbytes = (a - b for a, b in zip(run.exchange.counters(), (messages0, bytes0),
-                                              strict=True))
+    messages, nbytes = run.exchange.counters()
     steps = spec["steps"]
     mine = np.array([clock.seconds[p] / steps for p in PARTS])
     every = np.array(comm.allgather(mine))
