@@ -467,6 +467,17 @@ def _run_worker(spec: dict, timeout: float | None) -> dict:
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
+def chosen_cases(cases: list[str] | None, quick: bool) -> list[BenchCase]:
+    """The benchmarks named (by their name or their case's), else all (``quick``: the
+    quick ones); a ``ValueError`` naming the known ones when none matches."""
+    chosen = [c for c in CASES if (c.quick or not quick)] if not cases else [
+        c for c in CASES if c.name in cases or c.case in cases]
+    if cases and not chosen:
+        known = ", ".join(c.name for c in CASES)
+        raise ValueError(f"no benchmark named {', '.join(cases)} (known: {known})")
+    return chosen
+
+
 def run_benchmarks(quick: bool = False, json_path: str | os.PathLike[str] | None = None,
                    cases: list[str] | None = None, threads: tuple[int, ...] = (1, 2),
                    overrides: dict | None = None, solver: str | None = None,
@@ -484,11 +495,7 @@ def run_benchmarks(quick: bool = False, json_path: str | os.PathLike[str] | None
     (:func:`run_interleaved`), instead of once per thread count.  With ``machine`` a
     record of :func:`machine_probe` (``"probe": true``, ``"when"``: ``"start"`` or
     ``"end"``) comes before the first case and after the last."""
-    chosen = [c for c in CASES if (c.quick or not quick)] if not cases else [
-        c for c in CASES if c.name in cases or c.case in cases]
-    if cases and not chosen:
-        known = ", ".join(c.name for c in CASES)
-        raise ValueError(f"no benchmark named {', '.join(cases)} (known: {known})")
+    chosen = chosen_cases(cases, quick)
     records = []
 
     def emit(record: dict) -> None:
@@ -531,11 +538,7 @@ def run_rank_benchmarks(ranks: list[int], quick: bool = False,
     of ``ranks``; return (and with ``json_path`` write) the records."""
     from . import ranks as rank_bench
 
-    chosen = [c for c in CASES if (c.quick or not quick)] if not cases else [
-        c for c in CASES if c.name in cases or c.case in cases]
-    if cases and not chosen:
-        known = ", ".join(c.name for c in CASES)
-        raise ValueError(f"no benchmark named {', '.join(cases)} (known: {known})")
+    chosen = chosen_cases(cases, quick)
     records = []
     for case in chosen:
         spec = _spec(case, 1, quick, dict(overrides or {}), None, from_time)
