@@ -238,14 +238,13 @@ def say_if_compiling(quiet: bool) -> None:
 
 
 def _resume(args: argparse.Namespace) -> int:
-    from .parallel.run import launched_ranks
+    from .parallel.run import launched_ranks, resume_distributed, resumes_distributed
 
-    if launched_ranks() > 1:
-        raise CommandError("--resume continues a run on one rank; a run on several MPI "
-                           "ranks cannot be resumed yet")
     if args.case or args.set or args.out or args.overwrite:
         raise CommandError("--resume DIR continues the run in DIR; CASE, --set, --out and"
                            " --overwrite cannot be combined with it")
+    if launched_ranks() > 1 or resumes_distributed(Path(args.resume)):
+        return resume_distributed(Path(args.resume), args.end_time, args.quiet)
     from . import simulation
 
     resume = getattr(simulation, "resume", None)

@@ -212,6 +212,13 @@ class HealthMonitor:
                                "what the case can produce (health.runaway_speed_factor); "
                                "likely cause: the scheme is unstable for this case "
                                "(try a smaller cfl or particle_distance)")
+        return self.check_dt_collapse(stable_dt)
+
+    def check_dt_collapse(self, stable_dt: float | None) -> Finding | None:
+        """The second half of :meth:`check_runaway`: an adaptive step (``stable_dt``)
+        below ``dt_collapse`` times the median of the last ``dt_window`` steps (a
+        distributed run calls it with the step of all ranks)."""
+        h = self.h
         if stable_dt is None:
             return None
         finding = None

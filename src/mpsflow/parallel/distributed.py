@@ -46,7 +46,7 @@ import numpy as np
 from ..build import build
 from ..cases import CaseSetup
 from ..errors import ParameterError
-from ..health import SimulationError
+from ..health import Finding, SimulationError, WarningLog, _vector
 from ..neighbors import max_displacement_sq, wrap_periodic
 from ..params import Parameters
 from ..particles import KIND_NAMES, Particles
@@ -66,6 +66,7 @@ from ..stages.pressure import solve_pressure
 from ..stages.shift import shift
 from ..stages.time_step import stable_dt
 from ..state import State, StepInfo
+from .checkpoint import latest_step
 from .exchange import Exchange, take
 from .partition import PartitionError, rcb
 from .pressure import DistributedPetscCG
@@ -137,13 +138,13 @@ class DistributedRun:
     """
 
     def __init__(self, params: Parameters, setup: CaseSetup, comm=None,
-                 rebalance: float | None = REBALANCE):
+                 rebalance: float | None = REBALANCE, restored: tuple[dict, dict] | None = None):
         self.comm = world() if comm is None else comm
         self.rank = self.comm.Get_rank()
         # what can go wrong before the first message, decided by all ranks together, so
         # that a rank that fails here does not leave the others waiting for it
         try:
-            parts, partition = self._prepare(params, setup)
+            parts, partition = self._prepare(params, setup, restored)
             failure = None
         except (ParameterError, PartitionError) as exc:
             failure = exc
@@ -163,13 +164,27 @@ class DistributedRun:
         particles = parts.state.particles
         self.partition = partition
         self.exchange = Exchange(self.comm, self.partition)
+        lost = np.zeros(particles.n, dtype=np.bool_)
+        if restored is not None and "lost" in restored[0]:
+            lost[:] = restored[0]["lost"]
         arrays = {**particles.arrays(), **{k: getattr(parts.state, k) for k in CARRIED},
-                  "id": np.arange(particles.n, dtype=np.int64)}
+                  "id": np.arange(particles.n, dtype=np.int64), "lost": lost}
         self.fingerprint = Fingerprint.of(particles.kind, arrays["id"])
         s = params.solver
         self.solver = DistributedPetscCG(self.comm, s.tolerance, s.max_iterations)
         self.neighbors = parts.state.neighbors
         self.time, self.step_count = params.start_time, 0
+        self.health = parts.health
+        self.log = WarningLog() if self.rank == 0 else None
+        self.warnings = 0
+        self._stable_dt: float | None = None
+        sc = self.schedule
+        self.output_count = 0
+        self.next_output = sc.start_time
+        self.next_checkpoint = following(self.time, sc.checkpoint_interval, sc.start_time,
+                                         sc.end_time)
+        if restored is not None:
+            self._restore_scalars(*restored)
         self.rebuilds = 0
         self.rebalance = rebalance
         self.repartitions = 0
@@ -177,8 +192,10 @@ class DistributedRun:
         self._localise(take(arrays, mine))
         self.check_particles()
 
-    def _prepare(self, params: Parameters, setup: CaseSetup):
-        """``(parts, partition)``: the case's parts and their cut into this
+    def _prepare(self, params: Parameters, setup: CaseSetup,
+                 restored: tuple[dict, dict] | None = None):
+        """``(parts, partition)``: the case's parts (with the particles of ``restored``,
+        a checkpoint's arrays in id order, when given) and their cut into this
         communicator's ranks, or the :class:`ParameterError` or :class:`PartitionError`
         of bad input."""
         try:
@@ -189,6 +206,8 @@ class DistributedRun:
                                  "scripts/install-petsc.sh, or run on one rank") from None
         parts = build(params, setup)
         check_distributable(parts.model)
+        if restored is not None:
+            _load_particles(parts.state, restored[0])
         cell = params.cutoff + params.skin * params.particle_distance
         return parts, rcb(parts.state.particles.pos, cell, self.comm.Get_size(),
                           directions=parts.model.period == 0.0)
@@ -200,11 +219,13 @@ class DistributedRun:
         self.n_owned = owned["pos"].shape[0]
         local = self.exchange.build_halo(owned)
         self.ids = local.pop("id")
+        self.lost = local.pop("lost")
         carried = {name: local.pop(name) for name in CARRIED}
         state = State(Particles.from_arrays(local), self.time, self.step_count,
                       self.neighbors, self.solver)
         for name, values in carried.items():
             getattr(state, name)[:] = values
+        state.fluid &= ~self.lost
         owned_rows = int(np.count_nonzero(state.pressure_carrier[:self.n_owned]))
         first = self.comm.exscan(owned_rows) or 0
         global_row = np.full(state.particles.n, -1.0)
@@ -223,7 +244,8 @@ class DistributedRun:
         s = self.state
         n = self.n_owned
         return {**{k: v[:n].copy() for k, v in s.particles.arrays().items()},
-                **{k: getattr(s, k)[:n].copy() for k in CARRIED}, "id": self.ids[:n].copy()}
+                **{k: getattr(s, k)[:n].copy() for k in CARRIED}, "id": self.ids[:n].copy(),
+                "lost": self.lost[:n].copy()}
 
     def update_neighbors(self) -> bool:
         """The collective rebuild: when a particle of any rank moved more than ``skin /
@@ -325,8 +347,8 @@ class DistributedRun:
         sc = self.schedule
         dt = sc.dt
         if dt is None:
-            dt = self.comm.allreduce(stable_dt(self.model, self.state, sc.cfl, sc.dt_max),
-                                     op=MPI.MIN)
+            dt = self._stable_dt = self.comm.allreduce(
+                stable_dt(self.model, self.state, sc.cfl, sc.dt_max), op=MPI.MIN)
         return landing_dt(dt, t_target - self.time)
 
     def advance(self, t_target: float) -> StepInfo:
@@ -341,45 +363,196 @@ class DistributedRun:
         return info
 
     def check_health(self, info: StepInfo) -> None:
-        """The serial run's stops that need no output folder, on all ranks at once:
-        :class:`~mpsflow.health.SimulationError` for non-finite values at any rank's
-        particles, or a pressure solve that did not converge (PETSc's verdict, the same
-        on every rank)."""
+        """The serial run's health checks (:class:`~mpsflow.health.HealthMonitor`, in
+        its order: non-finite values, fluid out of the domain box, the Courant number of
+        a fixed step, the pressure solve, a runaway) on the owned particles, combined
+        over the ranks by one small all-gather, so that every rank finds the same: a
+        ``stop`` raises :class:`~mpsflow.health.SimulationError` on every rank, a
+        ``warn`` is one line from rank 0.  Fluid that left the box is frozen (velocity
+        zero, no longer fluid) by its owner, as in a serial run; the flag travels with
+        the particle."""
+        h = self.health
         n = self.n_owned
         p = self.state.particles
+        pos, vel = p.pos[:n], p.vel[:n]
+        fluid = self.state.fluid[:n]
+        dim = pos.shape[1]
         finite = all(np.isfinite(a[:n]).all() for a in (p.pos, p.vel, p.pressure))
+        outside = fluid & (np.any(pos < h.lo, axis=1) | np.any(pos > h.hi, axis=1))
+        if outside.any():
+            self.lost[:n] |= outside
+            fluid &= ~outside
+            vel[outside] = 0.0
+        speed2 = np.where(fluid, (vel * vel).sum(axis=1), 0.0) if finite else np.zeros(n)
+        fast = int(np.argmax(speed2)) if n else 0
+        first = int(np.argmax(outside)) if outside.any() else 0
+        mine = np.zeros(5 + 2 * dim)
+        mine[:5] = (not finite, np.count_nonzero(outside),
+                    np.count_nonzero(self.lost[:n]), speed2[fast] if n else 0.0,
+                    self.ids[fast] if n else -1)
+        if n:
+            mine[5:5 + dim] = pos[fast]
+        if outside.any():
+            mine[5 + dim:] = pos[first]
+        firsts = self.ids[first] if outside.any() else -1
+        every = np.array(self.comm.allgather(np.append(mine, firsts)))
+        self.exchange.messages += self.comm.Get_size() - 1
         where = f"step {self.step_count}, t = {self.time:.6g} s"
-        if self.exchange.any(not finite):
-            raise SimulationError(f"{where}: non-finite positions, velocities or pressures")
-        if not info.solve.converged:
-            raise SimulationError(f"{where}: the pressure solve did not converge in "
-                                  f"{info.solve.iterations} iterations (relative residual "
-                                  f"{info.solve.residual:.3g})")
+        if every[:, 0].any():
+            r = int(np.argmax(every[:, 0]))
+            self._found(Finding(h.h.non_finite, "non-finite", f"non-finite positions, "
+                                f"velocities or pressures on rank {r}"), where)
+        n_out = int(every[:, 1].sum())
+        if n_out:
+            r = int(np.argmax(every[:, 1] > 0))
+            total = int(every[:, 2].sum())
+            share = total / h.n_fluid
+            action = h.h.out_of_bounds if share > h.h.lost_fraction else "warn"
+            self._found(Finding(action, "out-of-bounds", (
+                f"{n_out} fluid particle(s) left the domain box {_vector(h.lo)}.."
+                f"{_vector(h.hi)} ({total} lost in all, {100 * share:.2g} % of the fluid; "
+                f"health.lost_fraction = {h.h.lost_fraction:g}), e.g. particle id "
+                f"{int(every[r, -1])} at {_vector(every[r, 5 + dim:5 + 2 * dim])}; lost "
+                "particles are frozen")), where)
+        r = int(np.argmax(every[:, 3]))
+        speed = float(np.sqrt(every[r, 3]))
+        fastest = f"particle id {int(every[r, 4])} at {_vector(every[r, 5:5 + dim])}"
+        if h.fixed_dt is not None and speed > 0.0:
+            courant = speed * info.dt / h.d0
+            if courant > h.h.courant_limit:
+                self._found(Finding(h.h.courant, "courant", (
+                    f"Courant number {courant:.3g} above {h.h.courant_limit:g} (step "
+                    f"{info.dt:g} s, fixed dt = {h.fixed_dt:g} s; {fastest}, speed "
+                    f"{speed:.3g} m/s)")), where)
+        self._found(h.check_solver(info.solve), where)
+        for wall in self.model.moving_walls:
+            h.drive(float(np.linalg.norm(wall.velocity_at(self.time, self.model.dim))))
+        for zone in self.model.velocity_zones:
+            h.drive(float(np.linalg.norm(zone.velocity(self.time))))
+        limit = h.h.runaway_speed_factor * h.reference_speed
+        if limit > 0.0 and speed > limit:
+            self._found(Finding(h.h.runaway, "runaway", (
+                f"runaway: fluid speed {speed:.3g} m/s at {fastest} is above "
+                f"{h.h.runaway_speed_factor:g} x {h.reference_speed:.3g} m/s, what the case "
+                "can produce (health.runaway_speed_factor); likely cause: the scheme is "
+                "unstable for this case (try a smaller cfl or particle_distance)")), where)
+        else:
+            self._found(h.check_dt_collapse(self._stable_dt), where)
 
-    def run(self, end_time: float | None = None, writer=None, on_step=None) -> int:
+    def _found(self, finding: Finding | None, where: str) -> None:
+        if finding is None:
+            return
+        if finding.action == "stop":
+            if self.log is not None:
+                self.log.flush()
+            raise SimulationError(f"{where}: {finding.text}")
+        self.warnings += 1
+        if self.log is not None:
+            self.log.warn(finding.kind, f"{where}: {finding.text}", self.time)
+
+    # ------------------------------------------------------------ checkpoints
+    def checkpoint_data(self) -> tuple[dict, dict]:
+        """``(arrays, scalars)`` of this rank's piece of a checkpoint of now
+        (:mod:`.checkpoint`): the owned particles (copies), the health checks' state,
+        the time and the schedule."""
+        arrays = {f"p.{k}": v for k, v in self.owned().items()}
+        health = self.health.state_dict()
+        arrays["g.health.dts"] = np.array(health["dts"], copy=True)
+        nc = self.next_checkpoint
+        scalars = {"time": float(self.time), "step": int(self.step_count),
+                   "output_count": int(self.output_count),
+                   "next_output": float(self.next_output),
+                   "next_checkpoint": -1.0 if nc is None else float(nc),
+                   "case": self.schedule.case, "ranks": int(self.comm.Get_size()),
+                   "health.drive_speed": float(health["drive_speed"])}
+        return arrays, scalars
+
+    def _restore_scalars(self, arrays: dict, scalars: dict) -> None:
+        self.time = float(scalars["time"])
+        self.step_count = int(scalars["step"])
+        self.output_count = int(scalars["output_count"])
+        self.next_output = float(scalars["next_output"])
+        nc = float(scalars["next_checkpoint"])
+        self.next_checkpoint = None if nc < 0 else nc
+        self.health.load_state_dict({"drive_speed": scalars["health.drive_speed"],
+                                     "dts": arrays["g.health.dts"]})
+
+    def _checkpoint_due(self) -> bool:
+        sc = self.schedule
+        eps = 1e-9 * max(1.0, sc.end_time)
+        if sc.checkpoint_steps is not None and self.step_count % sc.checkpoint_steps == 0:
+            return True
+        return self.next_checkpoint is not None and self.time >= self.next_checkpoint - eps
+
+    def run(self, end_time: float | None = None, writer=None, on_step=None,
+            checkpoint=None) -> int:
         """Run to ``end_time`` (default: the case's) with the serial run's steps, which
-        land on every output time; ``writer(self, index)`` writes output ``index``
-        (the first at the start), ``on_step(self, info)`` follows every step.  Returns
-        the steps taken."""
+        land on every output and checkpoint time; ``writer(self, index)`` writes output
+        ``index`` (the first at the start of a new run), ``on_step(self, info)`` follows
+        every step, ``checkpoint(data)`` writes a checkpoint (collectively) of
+        :meth:`checkpoint_data` or of ``data`` and returns its manifest's path: at the
+        start of a new run, on the serial run's schedule (``checkpoint_interval``,
+        ``checkpoint_steps``) and at the end.  A health stop writes the checkpoint of the
+        last healthy output and raises :class:`~mpsflow.health.SimulationError` naming
+        it.  Returns the steps taken."""
         sc = self.schedule
         end = sc.end_time if end_time is None else min(end_time, sc.end_time)
         eps = 1e-9 * max(1.0, end)
-        count = 0
-        if writer is not None:
-            writer(self, count)
-        next_output = following(self.time, sc.output_interval, sc.start_time, sc.end_time)
+        written = None  # the step of the last checkpoint written
+
+        def save(data=None):
+            nonlocal written
+            if checkpoint is None:
+                return None
+            data = self.checkpoint_data() if data is None else data
+            written = int(data[1]["step"])
+            return checkpoint(data)
+
+        if self.step_count == 0 and self.output_count == 0:
+            if writer is not None:
+                writer(self, 0)
+            self.output_count = 1
+            self.next_output = following(self.time, sc.output_interval, sc.start_time,
+                                         sc.end_time)
+            save()
+        healthy = self.checkpoint_data() if checkpoint is not None else None
         steps = 0
         while self.time < end - eps:
-            info = self.advance(min(next_output, sc.end_time))
+            target = min(self.next_output, sc.end_time, self.next_checkpoint or np.inf)
+            try:
+                info = self.advance(target)
+            except SimulationError as exc:
+                if healthy is None:
+                    raise
+                path = save(healthy)
+                if path.exists():
+                    text = (f"{exc}; checkpoint of the last healthy output (t = "
+                            f"{float(healthy[1]['time']):.6g} s) in {path}")
+                else:  # later (healthy) scheduled checkpoints were kept instead
+                    text = f"{exc}; latest checkpoint at step {latest_step(path.parent)}"
+                raise SimulationError(text) from None
             steps += 1
             if on_step is not None:
                 on_step(self, info)
-            if self.time >= next_output - eps:
-                count += 1
+            output_due = self.time >= self.next_output - eps
+            if output_due:
                 if writer is not None:
-                    writer(self, count)
-                next_output = following(self.time, sc.output_interval, sc.start_time,
-                                        sc.end_time)
+                    writer(self, self.output_count)
+                self.output_count += 1
+                self.next_output = following(self.time, sc.output_interval, sc.start_time,
+                                             sc.end_time)
+                if self.log is not None:
+                    self.log.new_interval()
+            if self._checkpoint_due():
+                self.next_checkpoint = following(self.time, sc.checkpoint_interval,
+                                                 sc.start_time, sc.end_time)
+                save()
+            if output_due and checkpoint is not None:
+                healthy = self.checkpoint_data()
+        if self.time >= sc.end_time - eps and self.step_count > 0 and written != self.step_count:
+            save()
+        if self.log is not None:
+            self.log.flush()
         return steps
 
     # ------------------------------------------------------------ results
@@ -409,3 +582,17 @@ class DistributedRun:
             arrays["sps_k"] = self.state.sps_k[:n]
         return arrays
 
+
+def _load_particles(state: State, arrays: dict[str, np.ndarray]) -> None:
+    """Put a checkpoint's particles (``arrays``, every particle in id order) into
+    ``state``, the case as built; a :class:`ParameterError` when they do not match."""
+    parts = {k: v for k, v in arrays.items() if k not in (*CARRIED, "id", "lost")}
+    restored = Particles.from_arrays(parts)
+    particles = state.particles
+    if restored.n != particles.n or not np.array_equal(restored.kind, particles.kind):
+        raise ParameterError("cannot resume: the checkpoint's particles do not match the "
+                             "case's geometry")
+    for name, value in restored.arrays().items():
+        getattr(particles, name)[...] = value
+    for name in CARRIED:
+        getattr(state, name)[...] = arrays[name]

@@ -29,7 +29,10 @@ from .._version import __version__
 from ..errors import ParameterError
 from ..health import SimulationError
 from ..io.atomic import atomic_write_text
+from ..io.checkpoint import CheckpointError
 from ..io.vtk import PvdSeries, write_pvtu, write_vtu
+from ..simulation import following
+from .checkpoint import write as write_checkpoint
 from .partition import PartitionError
 
 PROG = "mpsflow"
@@ -61,12 +64,25 @@ class PieceWriter:
     """The output of one rank: its pieces, and on rank 0 the indices and the files of
     the whole run."""
 
-    def __init__(self, folder: Path, provenance: dict, comm, name: str = "particles"):
+    def __init__(self, folder: Path, provenance: dict, comm, name: str = "particles",
+                 resume_at: int | None = None, time: float = 0.0):
         self.folder = Path(folder)
         self.comm = comm
         self.rank = comm.Get_rank()
         self.name = name
         self.series = PvdSeries(self.folder, name) if self.rank == 0 else None
+        if self.rank == 0 and resume_at is not None:  # a resumed run: outputs up to now
+            try:
+                self.series = PvdSeries.load(self.folder, name)
+            except Exception:  # a missing or damaged index is rebuilt from now on
+                pass
+            self.series.truncate_after(time)
+            self.series.write()
+            for path in self.folder.glob(f"{name}_*_*.vtu"):  # pieces of later outputs
+                index = path.stem.split("_")[-2]
+                if index.isdigit() and int(index) >= resume_at:
+                    path.unlink(missing_ok=True)
+        comm.Barrier()
         if self.rank == 0:
             atomic_write_text(self.folder / "parameters.json",
                               json.dumps(provenance, indent=2, sort_keys=True))
@@ -87,9 +103,9 @@ class PieceWriter:
             self.series.add(field["time"], pvtu)
 
 
-def _bad_input(exc: Exception) -> int:
+def _bad_input(exc: Exception, comm=None) -> int:
     """Exit status 2, the one line printed by rank 0 (every rank found the same)."""
-    if launched_rank() == 0:
+    if (launched_rank() if comm is None else comm.Get_rank()) == 0:
         print(f"{PROG}: error: " + " ".join(str(exc).split()), file=sys.stderr)
     return 2
 
@@ -102,6 +118,18 @@ def abort(comm, exc: BaseException) -> None:
     comm.Abort(1)
 
 
+def resumes_distributed(folder: Path) -> bool:
+    """Whether ``mpsflow run --resume folder`` on one rank continues a distributed
+    checkpoint: the latest checkpoint in ``folder`` is one (a later step than any
+    serial one there)."""
+    from ..io.checkpoint import list_checkpoints
+    from .checkpoint import latest_step
+
+    step = latest_step(folder)
+    serial = list_checkpoints(folder)
+    return step is not None and (not serial or serial[-1][0] < step)
+
+
 def run_distributed(params, setup, out: Path, prepare, quiet: bool) -> int:
     """Run ``setup`` on the ranks of ``COMM_WORLD`` with output in ``out`` (``prepare(out)``
     empties it, on rank 0), rank 0 showing the progress unless ``quiet``; return the
@@ -112,20 +140,105 @@ def run_distributed(params, setup, out: Path, prepare, quiet: bool) -> int:
         comm = world()
     except ParameterError as exc:
         return _bad_input(exc)
+    try:
+        run = DistributedRun(params, setup, comm)
+    except (ParameterError, PartitionError) as exc:
+        return _bad_input(exc)
+    except Exception as exc:  # one rank failing stops them all
+        abort(comm, exc)
+    if comm.Get_rank() == 0:
+        prepare(out)
+    comm.Barrier()
+    return _execute(run, params, out, quiet, resumed=False)
+
+
+def resume_distributed(folder: Path, end_time: float | None, quiet: bool, comm=None) -> int:
+    """Continue the run in ``folder`` from its latest distributed checkpoint on the ranks
+    of ``comm`` (default ``COMM_WORLD``; any number of them, one included: the
+    particles are cut anew), as ``mpsflow run --resume`` does; ``end_time`` after the
+    run's end extends it.  Exit status as :func:`run_distributed`."""
+    from .distributed import DistributedRun, world
+
+    try:
+        comm = world() if comm is None else comm
+        params, setup, restored = _load_resume(Path(folder), end_time)
+    except (ParameterError, CheckpointError, ValueError) as exc:
+        return _bad_input(exc, comm)
+    try:
+        run = DistributedRun(params, setup, comm, restored=restored)
+    except (ParameterError, PartitionError) as exc:
+        return _bad_input(exc, comm)
+    except Exception as exc:
+        abort(comm, exc)
+    sc = run.schedule
+    if restored[1]["end_time"] < sc.end_time:  # the schedule was cut at the old end
+        run.next_output = following(run.time, sc.output_interval, sc.start_time,
+                                    sc.end_time)
+        run.next_checkpoint = following(run.time, sc.checkpoint_interval, sc.start_time,
+                                        sc.end_time)
+    if comm.Get_rank() == 0 and not quiet:
+        print(f"{PROG}: resuming {folder} at t = {run.time:g} s (step {run.step_count}) "
+              f"on {comm.Get_size()} ranks (written on {restored[1]['ranks']}), to "
+              f"{params.end_time:g} s", file=sys.stderr, flush=True)
+    return _execute(run, params, Path(folder), quiet, resumed=True)
+
+
+def _load_resume(folder: Path, end_time: float | None):
+    """``(params, setup, (arrays, scalars))`` of the latest distributed checkpoint in
+    ``folder``; a one-line ``ValueError``/``CheckpointError`` otherwise (the same on
+    every rank: every rank reads the same files)."""
+    from ..cases import get_case
+    from ..params import describe_validation_error
+    from .checkpoint import load
+
+    if not folder.is_dir():
+        raise ValueError(f"cannot resume: '{folder}' is not a folder")
+    stored, version, arrays, scalars, ranks = load(folder)
+    if version.split(".")[:2] != __version__.split(".")[:2]:
+        raise ValueError(f"cannot resume from {folder}: written by mpsflow {version}, "
+                         f"this is mpsflow {__version__}")
+    try:
+        case = get_case(str(stored.get("case")))
+    except KeyError as exc:
+        raise ValueError(f"cannot resume from {folder}: {exc.args[0]}") from None
+    stored = dict(stored)
+    old_end = float(stored["end_time"])
+    t_ck = float(scalars["time"])
+    if end_time is not None:
+        if end_time < t_ck - 1e-9 * max(1.0, t_ck):
+            raise ValueError(f"cannot resume from {folder} to --end-time {end_time:g} s: "
+                             f"the checkpoint is at t = {t_ck:.6g} s; give a later end time")
+        if end_time > float(stored["end_time"]):
+            stored["end_time"] = float(end_time)
+    from pydantic import ValidationError
+
+    try:
+        params = case.parameters.model_validate(stored)
+    except ValidationError as exc:
+        raise ParameterError(f"cannot resume from {folder}: "
+                             f"{describe_validation_error(exc)}") from None
+    scalars = {**scalars, "ranks": ranks, "end_time": old_end}
+    return params, case.build(params), (arrays, scalars)
+
+
+def _execute(run, params, out: Path, quiet: bool, resumed: bool) -> int:
+    comm = run.comm
     rank = comm.Get_rank()
     try:
-        try:
-            run = DistributedRun(params, setup, comm)
-        except (ParameterError, PartitionError) as exc:
-            return _bad_input(exc)
-        if rank == 0:
-            prepare(out)
-        comm.Barrier()
         provenance = {"mpsflow_version": __version__,
                       "parameters": params.model_dump(mode="json")}
-        writer = PieceWriter(out, provenance, comm) if params.output.vtu else None
+        writer = (PieceWriter(out, provenance, comm, resume_at=run.output_count
+                              if resumed else None, time=run.time)
+                  if params.output.vtu else None)
+        parameters = params.model_dump(mode="json")
+        keep = run.schedule.keep_checkpoints
+
+        def checkpoint(data=None):
+            arrays, scalars = run.checkpoint_data() if data is None else data
+            return write_checkpoint(comm, out, arrays, scalars, parameters, keep)
+
         n = int(run.fingerprint.values[:3].sum())
-        if rank == 0 and not quiet:
+        if rank == 0 and not quiet and not resumed:
             print(f"{PROG}: {params.case}: {n} particles on {comm.Get_size()} ranks, t = "
                   f"{run.time:g} to {params.end_time:g} s, output in {out}",
                   file=sys.stderr, flush=True)
@@ -145,12 +258,13 @@ def run_distributed(params, setup, out: Path, prepare, quiet: bool) -> int:
 
         t0 = time.perf_counter()
         try:
-            steps = run.run(writer=writer, on_step=after)
+            steps = run.run(writer=writer, on_step=after, checkpoint=checkpoint)
         finally:
             if progress is not None:
                 progress.close()
         wall = time.perf_counter() - t0
         total = comm.allreduce(traffic)  # NumPy arrays: summed element by element
+        lost = comm.allreduce(int(run.lost[:run.n_owned].sum()))
     except SimulationError as exc:  # found by every rank at once (check_health)
         if rank == 0:
             print(f"{PROG}: run stopped by a health check at {exc}", file=sys.stderr)
@@ -162,6 +276,8 @@ def run_distributed(params, setup, out: Path, prepare, quiet: bool) -> int:
                    comm.Get_size(), "steps": steps, "time": run.time, "wall_seconds": wall,
                    "particles": n, "neighbor_rebuilds": run.rebuilds,
                    "repartitions": run.repartitions,
+                   "lost_particles": lost,
+                   "health_warnings": run.warnings,
                    "solver_iterations_mean": float(np.mean(iterations)) if steps else 0.0,
                    "solver_iterations_max": int(max(iterations, default=0)),
                    "messages_per_step": float(total[0] / max(steps, 1)),
@@ -172,4 +288,3 @@ def run_distributed(params, setup, out: Path, prepare, quiet: bool) -> int:
             print(f"{PROG}: {params.case} finished: {steps} steps to t = {run.time:g} s in "
                   f"{wall:.1f} s on {comm.Get_size()} ranks; output in {out}")
     return 0
-
