@@ -218,7 +218,7 @@ def test_a_pressure_solve_that_does_not_converge_stops_the_run():
 
     params, setup = case(solver={"method": "petsc", "tolerance": 1e-10, "max_iterations": 2})
     run = DistributedRun(params, setup, MPI.COMM_SELF)
-    with pytest.raises(SimulationError, match="did not converge in 2 iterations"):
+    with pytest.raises(SimulationError, match="not converged in 2 iterations"):
         run.advance(params.end_time)
 
 
@@ -240,3 +240,50 @@ def test_the_output_in_pieces_reads_back_as_the_serial_output(tmp_path):
         np.testing.assert_allclose(a["points"], b["points"], rtol=0, atol=1e-9 * D0)
     assert dist.summary["ranks"] == 1 and dist.summary["steps"] > 0
     assert dist.summary["repartitions"] == 0  # one rank is never cut anew
+
+
+def test_a_distributed_checkpoint_resumes_through_the_command_on_one_rank(tmp_path, capsys):
+    """A distributed run to 0.01 s, extended to 0.02 s by ``mpsflow run --resume``
+    without mpiexec: the serial command continues the distributed checkpoint (on one
+    rank), and the outputs are the uninterrupted serial run's."""
+    import mpsflow
+    from mpsflow.cli import main, prepare_output_folder
+    from mpsflow.parallel.checkpoint import latest_step, list_manifests
+    from mpsflow.parallel.run import resumes_distributed, run_distributed
+
+    params, setup = case(end_time=0.01, output={"checkpoint_steps": 3})
+    out = tmp_path / "d"
+    assert run_distributed(params, setup, out, prepare_output_folder, True) == 0
+    steps = [step for step, _ in list_manifests(out)]
+    assert len(steps) == 2 and steps[0] % 3 == 0  # keep_checkpoints = 2, one at the end
+    assert resumes_distributed(out) and latest_step(out) == steps[-1]
+    assert main(["run", "--resume", str(out), "--end-time", "0.02", "--quiet"]) == 0
+    mpsflow.load_case("dam-break", tmp_path / "s", particle_distance=D0, end_time=0.02,
+                      solver={"method": "petsc", "tolerance": 1e-10}).run()
+    dist, serial = mpsflow.read_output(out), mpsflow.read_output(tmp_path / "s")
+    assert len(dist) == len(serial) == 3
+    for i in range(3):
+        a, b = dist.frame(i), serial.frame(i)
+        assert np.array_equal(a["id"], b["id"])
+        np.testing.assert_allclose(a["points"], b["points"], rtol=0, atol=1e-9 * D0)
+        np.testing.assert_allclose(a["pressure"], b["pressure"], rtol=0, atol=1e-6)
+
+
+def test_a_health_stop_is_exit_3_with_the_checkpoint_of_the_last_healthy_output(
+        tmp_path, capsys):
+    from mpsflow.cli import prepare_output_folder
+    from mpsflow.parallel.checkpoint import latest_step
+    from mpsflow.parallel.run import run_distributed
+
+    params, setup = case(end_time=0.02, health={"runaway_speed_factor": 1e-4})
+    out = tmp_path / "d"
+    assert run_distributed(params, setup, out, prepare_output_folder, True) == 3
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "run stopped by a health check at step 1" in err[0]
+    assert "runaway: fluid speed" in err[0] and "last healthy output (t = 0 s)" in err[0]
+    assert latest_step(out) == 0
+    params, setup = case(end_time=0.01, health={"runaway_speed_factor": 1e-4,
+                                                "runaway": "warn"})
+    assert run_distributed(params, setup, tmp_path / "w", prepare_output_folder, True) == 0
+    err = capsys.readouterr().err
+    assert "mpsflow: warning: step 1, t = " in err and "runaway" in err
