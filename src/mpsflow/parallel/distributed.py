@@ -403,7 +403,11 @@ class DistributedRun:
             self._found(Finding(h.h.non_finite, "non-finite", f"non-finite positions, "
                                 f"velocities or pressures on rank {r}"), where)
         n_out = int(every[:, 1].sum())
-        if n_out:
+        if n_out:  # the halo copies of the lost particles stop being fluid too, now
+            flags = self.lost.astype(np.float64)
+            self.exchange.refresh(flags, p.vel)
+            self.lost = flags > 0.0
+            self.state.fluid &= ~self.lost
             r = int(np.argmax(every[:, 1] > 0))
             total = int(every[:, 2].sum())
             share = total / h.n_fluid
@@ -575,7 +579,7 @@ class DistributedRun:
                   "number_density": p.number_density[:n],
                   "kind": p.kind[:n].astype(np.int32), "tag": p.tag[:n],
                   "free_surface": p.free_surface[:n].astype(np.int8),
-                  "lost": np.zeros(n, dtype=np.int8),
+                  "lost": self.lost[:n].astype(np.int8),
                   "rank": np.full(n, self.rank, dtype=np.int32)}
         if self.schedule.sps_fields:
             arrays["eddy_viscosity"] = self.state.eddy_viscosity[:n]
