@@ -4,8 +4,9 @@
 # agreement with the serial run in 2D and 3D (also with shifting, the mixed source, SPS
 # and a new cut of the domain at every rebuild), of periodic channels with a moving wall
 # (and with mirror walls), repeatability, the command's output, exit status 2 on every
-# rank when one finds bad input, and the abort of every rank when one fails.  Run from
-# the repository root.
+# rank when one finds bad input, the health checks on all ranks, a rank killed and its
+# run resumed on other rank counts from its last checkpoint, and the abort of every
+# rank when one fails.  Run from the repository root.
 set -euo pipefail
 MPIEXEC=(mpiexec --oversubscribe)
 if [ "$(id -u)" = 0 ]; then MPIEXEC+=(--allow-run-as-root); fi
@@ -28,6 +29,25 @@ timeout "$LIMIT" "${MPIEXEC[@]}" -n 3 python tests/mpi/channel_agreement.py \
     --set scheme.walls.kind=mirror
 timeout "$LIMIT" "${MPIEXEC[@]}" -n 2 python tests/mpi/cli_run.py
 timeout 300 "${MPIEXEC[@]}" -n 2 python tests/mpi/bad_input.py
+# the health checks on all ranks: a warning as in the serial run, a stop (exit 3) on all
+timeout 300 "${MPIEXEC[@]}" -n 2 python tests/mpi/health.py
+# a rank killed in step 13 of a 4-rank run: mpiexec ends at once (not by the time
+# limit), and the checkpoint of step 8 resumes on 2 ranks and on one
+ckpt=$(mktemp -d)
+set +e
+start=$SECONDS
+timeout 120 "${MPIEXEC[@]}" -n 4 python tests/mpi/kill.py "$ckpt/run" >"$ckpt/log" 2>&1
+status=$?
+set -e
+if [ "$status" = 0 ] || [ "$status" = 124 ] || ! grep -q "rank 1 .*exited on signal 9" "$ckpt/log"
+then
+    cat "$ckpt/log"
+    echo "tests/mpi: a killed rank did not stop all ranks (exit status $status)" >&2
+    exit 1
+fi
+echo "tests/mpi: a killed rank stopped all ranks (exit status $status, $((SECONDS - start)) s)"
+timeout 300 "${MPIEXEC[@]}" -n 2 python tests/mpi/resume.py "$ckpt/run"
+rm -rf "$ckpt"
 log=$(mktemp)
 set +e
 timeout 300 "${MPIEXEC[@]}" -n 2 python tests/mpi/abort.py >"$log" 2>&1

@@ -396,7 +396,6 @@ class DistributedRun:
             mine[5 + dim:] = pos[first]
         firsts = self.ids[first] if outside.any() else -1
         every = np.array(self.comm.allgather(np.append(mine, firsts)))
-        self.exchange.messages += self.comm.Get_size() - 1
         where = f"step {self.step_count}, t = {self.time:.6g} s"
         if every[:, 0].any():
             r = int(np.argmax(every[:, 0]))

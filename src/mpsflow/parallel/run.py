@@ -6,13 +6,18 @@ them (:func:`mpsflow.io.vtk.write_pvtu`), the one ``particles.pvd`` of the run, 
 ``parameters.json`` and ``summary.json``.  :func:`mpsflow.read_output` reads the
 folder as that of a serial run (particles in ``id`` order).
 
+Checkpoints (:mod:`.checkpoint`: a file per rank and a manifest) are written on the
+serial run's schedule and at the end; ``mpsflow run --resume DIR`` continues one on any
+number of ranks (:func:`resume_distributed`), one rank without ``mpiexec`` included.
+
 Errors: bad input found before the run starts (a case that cannot be split into the
-ranks, what the distributed step does not support, petsc4py or mpi4py missing) is the
-same on every rank, so rank 0 prints its one line and every rank returns 2; so is a
-stop by a health check (non-finite values, a pressure solve that did not converge), exit
-status 3 as in a serial run, without the serial run's checkpoint.  A failure
-during the run on any rank prints one line naming the rank and aborts all ranks
-(``MPI_Abort``), so none waits forever on a message that will not come.
+ranks, what the distributed step does not support, petsc4py or mpi4py missing, a folder
+without a complete checkpoint to resume) is the same on every rank, so rank 0 prints its
+one line and every rank returns 2; so is a stop by a health check (decided by all ranks
+together), exit status 3 as in a serial run, with the checkpoint of the last healthy
+output.  A failure during the run on any rank prints one line naming the rank and
+aborts all ranks (``MPI_Abort``), so none waits forever on a message that will not
+come.
 """
 
 from __future__ import annotations
@@ -29,10 +34,7 @@ from .._version import __version__
 from ..errors import ParameterError
 from ..health import SimulationError
 from ..io.atomic import atomic_write_text
-from ..io.checkpoint import CheckpointError
 from ..io.vtk import PvdSeries, write_pvtu, write_vtu
-from ..simulation import following
-from .checkpoint import write as write_checkpoint
 from .partition import PartitionError
 
 PROG = "mpsflow"
@@ -157,6 +159,8 @@ def resume_distributed(folder: Path, end_time: float | None, quiet: bool, comm=N
     of ``comm`` (default ``COMM_WORLD``; any number of them, one included: the
     particles are cut anew), as ``mpsflow run --resume`` does; ``end_time`` after the
     run's end extends it.  Exit status as :func:`run_distributed`."""
+    from ..io.checkpoint import CheckpointError
+    from ..simulation import following
     from .distributed import DistributedRun, world
 
     try:
@@ -222,6 +226,9 @@ def _load_resume(folder: Path, end_time: float | None):
 
 
 def _execute(run, params, out: Path, quiet: bool, resumed: bool) -> int:
+    """Run ``run`` with its output, checkpoints, progress and summary in ``out``."""
+    from .checkpoint import write as write_checkpoint
+
     comm = run.comm
     rank = comm.Get_rank()
     try:
