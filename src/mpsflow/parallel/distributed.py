@@ -26,8 +26,11 @@ anew; where the largest rank then holds more than ``rebalance`` (1.25) times the
 count, the domain is cut anew first and the particles go to their new owners.  The
 pressure equation is solved by :class:`.pressure.DistributedPetscCG`, the
 time step is the smallest over the ranks, and the particle count by kind and the set
-of particle ids are checked after every step (:class:`ParticlesLost`), as are finite
-values and the solver's convergence (:meth:`DistributedRun.check_health`).
+of particle ids are checked after every step (:class:`ParticlesLost`), and so are the
+serial run's health checks, on the owned particles and combined over the ranks
+(:meth:`DistributedRun.check_health`).  :meth:`DistributedRun.checkpoint_data` is a
+rank's piece of a checkpoint (:mod:`.checkpoint`); ``restored`` starts a run from the
+particles of a checkpoint written on any number of ranks, cut anew.
 
 Moving walls move the particles of their group that a rank holds (re-attached after
 every migration); velocity zones and the periodic wrap act on each particle by its
