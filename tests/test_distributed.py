@@ -287,3 +287,30 @@ def test_a_health_stop_is_exit_3_with_the_checkpoint_of_the_last_healthy_output(
     assert run_distributed(params, setup, tmp_path / "w", prepare_output_folder, True) == 0
     err = capsys.readouterr().err
     assert "mpsflow: warning: step 1, t = " in err and "runaway" in err
+
+
+def test_a_checkpoint_counts_only_once_its_manifest_is_written(tmp_path, monkeypatch):
+    """A run stopped between the pieces and the manifest (here: the manifest's write
+    fails) leaves the previous checkpoint as the latest, and it loads."""
+    from mpsflow.parallel import checkpoint as dck
+    from mpsflow.parallel.distributed import DistributedRun
+
+    params, setup = case(end_time=0.01)
+    run = DistributedRun(params, setup, MPI.COMM_SELF)
+    parameters = params.model_dump(mode="json")
+    dck.write(MPI.COMM_SELF, tmp_path, *run.checkpoint_data(), parameters, keep=2)
+    run.advance(params.end_time)
+    save = dck.save_checkpoint
+
+    def no_manifest(path, *args):
+        if path.name.endswith("_ranks.h5"):
+            raise OSError("the disk is full")
+        return save(path, *args)
+
+    monkeypatch.setattr(dck, "save_checkpoint", no_manifest)
+    with pytest.raises(OSError):
+        dck.write(MPI.COMM_SELF, tmp_path, *run.checkpoint_data(), parameters, keep=2)
+    assert dck.piece_path(tmp_path, 1, 0).is_file()
+    assert dck.latest_step(tmp_path) == 0
+    _, _, arrays, scalars, ranks = dck.load(tmp_path)
+    assert scalars["step"] == 0 and ranks == 1 and arrays["pos"].shape[0] == run.n_owned
