@@ -257,9 +257,13 @@ def _execute(run, params, out: Path, quiet: bool, resumed: bool) -> int:
 
             progress = Progress(params.end_time, run.time)
 
+        balance: list[float] = []  # the largest rank's particles over the mean, per step
+
         def after(r, info) -> None:
             iterations.append(info.solve.iterations)
             traffic[:] += r.exchange.counters()
+            counts = comm.allgather(r.n_owned)
+            balance.append(max(counts) * len(counts) / sum(counts))
             if progress is not None:
                 progress(r, info)
 
@@ -283,6 +287,9 @@ def _execute(run, params, out: Path, quiet: bool, resumed: bool) -> int:
                    comm.Get_size(), "steps": steps, "time": run.time, "wall_seconds": wall,
                    "particles": n, "neighbor_rebuilds": run.rebuilds,
                    "repartitions": run.repartitions,
+                   "imbalance_max": max(balance, default=1.0),
+                   "imbalance_mean": float(np.mean(balance)) if balance else 1.0,
+                   "scheme": params.scheme.model_dump(mode="json"),
                    "lost_particles": lost,
                    "health_warnings": run.warnings,
                    "solver_iterations_mean": float(np.mean(iterations)) if steps else 0.0,
