@@ -30,8 +30,10 @@ import os
 import shutil
 import subprocess
 import sys
+import tempfile
 import time
 from contextlib import contextmanager
+from pathlib import Path
 
 PARTS = ("compute", "halo", "rebuild", "solve", "checks")
 
@@ -144,15 +146,18 @@ def mpiexec_command(ranks: int) -> list[str]:
 def run_ranks(spec: dict, ranks: int, timeout: float | None = None) -> dict:
     """One benchmark on ``ranks`` ranks, in a fresh ``mpiexec``; its record, or one
     with ``error``."""
-    cmd = mpiexec_command(ranks) + [sys.executable, "-m", "mpsflow.perf.ranks",
-                                    json.dumps(spec)]
     env = dict(os.environ, OMP_NUM_THREADS="1", NUMBA_NUM_THREADS="1")
-    done = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=timeout)
-    lines = [line for line in done.stdout.splitlines() if line.startswith("{")]
-    if done.returncode != 0 or not lines:
-        tail = done.stderr.strip().splitlines()[-1:] or ["(no message)"]
-        return {"name": spec["name"], "case": spec["case"], "ranks": ranks, "error": tail[0]}
-    return json.loads(lines[-1])
+    # the record comes back in a file: the launcher may put its own bytes on stdout
+    with tempfile.TemporaryDirectory() as folder:
+        target = Path(folder) / "record.json"
+        cmd = mpiexec_command(ranks) + [sys.executable, "-m", "mpsflow.perf.ranks",
+                                        json.dumps(spec), str(target)]
+        done = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=timeout)
+        if done.returncode == 0 and target.is_file():
+            return json.loads(target.read_text())
+    lines = (done.stderr.strip() or done.stdout.strip()).splitlines()
+    return {"name": spec["name"], "case": spec["case"], "ranks": ranks,
+            "error": lines[-1] if lines else f"exit status {done.returncode}"}
 
 
 def summary_table(records: list[dict]) -> str:
@@ -174,4 +179,4 @@ def summary_table(records: list[dict]) -> str:
 if __name__ == "__main__":
     record = run_worker(json.loads(sys.argv[1]))
     if record is not None:
-        print(json.dumps(record, sort_keys=True), flush=True)
+        Path(sys.argv[2]).write_text(json.dumps(record, sort_keys=True))
