@@ -70,12 +70,11 @@ def pairs_within(points: np.ndarray, pos: np.ndarray, radius: float):
     return k[inside], j[inside], r[inside]
 
 
-def shepard(values: np.ndarray, k, j, r, re: float, n_points: int):
-    """``(averages, counts)``: ``sum_j w f_j / sum_j w`` per point, ``w = re/r - 1``.
-
-    ``values`` is ``(N,)`` or ``(N, m)``; points without neighbours get NaN.  A
-    particle exactly on a point dominates (the weight is capped at ``1e9``).
-    """
+def shepard_sums(values: np.ndarray, k, j, r, re: float, n_points: int):
+    """``(num, den, counts)``: the sums of a Shepard average per point, ``num = sum_j w
+    f_j`` (``(P,)`` or ``(P, m)``), ``den = sum_j w`` (``(P,)``) and the pair counts,
+    ``w = re/r - 1`` capped at ``1e9``.  Sums over disjoint sets of particles (the
+    ranks of a distributed run) add up to those over their union."""
     w = re / np.maximum(r, 1e-9 * re) - 1.0
     den = np.bincount(k, weights=w, minlength=n_points)
     counts = np.bincount(k, minlength=n_points)
@@ -85,10 +84,73 @@ def shepard(values: np.ndarray, k, j, r, re: float, n_points: int):
     else:
         num = np.stack([np.bincount(k, weights=w * vals[:, c], minlength=n_points)
                         for c in range(vals.shape[1])], axis=1)
+    return num, den, counts
+
+
+def shepard_average(num: np.ndarray, den: np.ndarray) -> np.ndarray:
+    """``num / den`` of :func:`shepard_sums` (NaN where a point has no neighbours)."""
+    if num.ndim > 1:
         den = den[:, None]
     with np.errstate(invalid="ignore", divide="ignore"):
-        out = num / den
-    return out, counts
+        return num / den
+
+
+def shepard(values: np.ndarray, k, j, r, re: float, n_points: int):
+    """``(averages, counts)``: ``sum_j w f_j / sum_j w`` per point, ``w = re/r - 1``.
+
+    ``values`` is ``(N,)`` or ``(N, m)``; points without neighbours get NaN.  A
+    particle exactly on a point dominates (the weight is capped at ``1e9``).
+    """
+    num, den, counts = shepard_sums(values, k, j, r, re, n_points)
+    return shepard_average(num, den), counts
+
+
+class Ranks:
+    """How a recorder combines what each rank found over its own particles.
+
+    ``Ranks()`` is one process (a serial run): every value is returned as it is, so a
+    serial run's numbers are those of the sums over all its particles.  ``Ranks(comm)``
+    combines the values of the ranks of ``comm`` (an mpi4py communicator) by one
+    all-gather per call, in rank order, so every rank gets the same result.
+    """
+
+    def __init__(self, comm=None):
+        self.comm = comm if comm is not None and comm.Get_size() > 1 else None
+        self.rank = 0 if comm is None else comm.Get_rank()
+
+    @property
+    def root(self) -> bool:
+        """Whether this rank writes the files (rank 0)."""
+        return self.rank == 0
+
+    def _every(self, values) -> np.ndarray:
+        return np.stack(self.comm.allgather(np.asarray(values, dtype=float)))
+
+    def sum(self, values):
+        """The sum over the ranks (element by element for arrays)."""
+        return values if self.comm is None else self._every(values).sum(axis=0)
+
+    def max(self, values):
+        """The largest value of the ranks (element by element)."""
+        return values if self.comm is None else self._every(values).max(axis=0)
+
+    def min(self, values):
+        """The smallest value of the ranks (element by element)."""
+        return values if self.comm is None else self._every(values).min(axis=0)
+
+
+SERIAL = Ranks()
+
+
+def ranks_of(sim) -> Ranks:
+    """The :class:`Ranks` of a run: ``sim.ranks`` of a distributed run, else one."""
+    return getattr(sim, "ranks", SERIAL)
+
+
+def owned_count(sim) -> int:
+    """How many of ``sim.particles`` (first) this rank owns: all in a serial run; a
+    distributed run's rank holds copies of its neighbours' after its own."""
+    return int(getattr(sim, "n_owned", sim.particles.n))
 
 
 def lattice_count(dim: int, radius: float) -> int:
@@ -127,8 +189,11 @@ class WallSurface:
 
     d0: float
     _mask: np.ndarray | None = None
+    _particles: object = None  # those of the mask (a distributed run's change at rebuilds)
 
     def mask(self, particles) -> np.ndarray:
-        if self._mask is None or self._mask.shape[0] != particles.n:
+        if (self._mask is None or self._mask.shape[0] != particles.n
+                or self._particles is not particles):
             self._mask = wall_surface(particles.pos, particles.kind, self.d0)
+            self._particles = particles
         return self._mask

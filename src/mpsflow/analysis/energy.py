@@ -19,6 +19,11 @@ energies are J/m there).  Sampled ten times per output interval, and at the end 
 The scale of the numbers is ``potential_scale_J``, the potential energy of the initial
 fluid above its lowest particle, ``sum m |g| (h_i - h_min)``.  Particles that leave the
 fluid (lost out of the box) stop counting from then on.
+
+On several ranks (a :class:`~mpsflow.parallel.distributed.DistributedRun`) every sum
+is taken by each rank over its own fluid particles and the ranks' sums are added
+(:class:`~mpsflow.sampling.Ranks`: one small all-gather per sample, and one per step
+for the viscous work); rank 0 alone writes ``energy.csv``.
 """
 
 from __future__ import annotations
@@ -31,6 +36,7 @@ import numpy as np
 
 from .._version import __version__
 from ..io.csvfile import CsvWriter
+from ..sampling import SERIAL, Ranks, owned_count, ranks_of
 
 COLUMNS = ["time_s", "kinetic_J", "potential_J", "mechanical_J", "viscous_J", "other_J"]
 SAMPLES_PER_OUTPUT = 10
@@ -52,6 +58,7 @@ class EnergyRecorder:
     last_time: float = -np.inf  # of the last sample
     rows: list[list[Any]] = field(default_factory=list)
     _writer: CsvWriter | None = None
+    _ranks: Ranks = SERIAL
 
     @classmethod
     def for_run(cls, model, output_interval: float, start_time: float) -> EnergyRecorder:
@@ -60,12 +67,19 @@ class EnergyRecorder:
                    interval=output_interval / SAMPLES_PER_OUTPUT, start_time=start_time)
 
     # ------------------------------------------------------------- the budget
+    @staticmethod
+    def _fluid(sim) -> np.ndarray:
+        """The mask of this rank's own fluid particles (of all in a serial run)."""
+        return sim.state.fluid[:owned_count(sim)]
+
     def _energies(self, sim) -> tuple[float, float]:
-        fluid = sim.state.fluid
-        vel = sim.particles.vel[fluid]
-        pos = sim.particles.pos[fluid]
-        kinetic = 0.5 * self.mass * float(np.sum(vel * vel))
-        potential = -self.mass * float(np.sum(pos @ self.gravity))
+        fluid = self._fluid(sim)
+        n = fluid.shape[0]
+        vel = sim.particles.vel[:n][fluid]
+        pos = sim.particles.pos[:n][fluid]
+        sums = ranks_of(sim).sum(np.array([np.sum(vel * vel), np.sum(pos @ self.gravity)]))
+        kinetic = 0.5 * self.mass * float(sums[0])
+        potential = -self.mass * float(sums[1])
         return kinetic, potential
 
     def row(self, sim) -> list[float]:
@@ -77,16 +91,19 @@ class EnergyRecorder:
 
     # ------------------------------------------------------------- the protocol
     def start(self, sim, folder: Path | None) -> None:
+        ranks = self._ranks = ranks_of(sim)
         if sim.state.step == 0:
             self.kinetic0, self.origin_potential = self._energies(sim)
             g = float(np.linalg.norm(self.gravity))
-            if g > 0.0 and sim.state.fluid.any():
-                heights = -(sim.particles.pos[sim.state.fluid] @ self.gravity) / g
-                self.scale = self.mass * g * float(np.sum(heights - heights.min()))
+            fluid = self._fluid(sim)
+            if g > 0.0 and ranks.sum(np.count_nonzero(fluid)) > 0:
+                heights = -(sim.particles.pos[:fluid.shape[0]][fluid] @ self.gravity) / g
+                lowest = ranks.min(heights.min() if heights.size else np.inf)
+                self.scale = self.mass * g * float(ranks.sum(np.sum(heights - lowest)))
             self.next_time = self.start_time
         self.rows = []
         self._writer = None
-        if folder is not None:
+        if folder is not None and ranks.root:
             resume_at = sim.time if sim.state.step > 0 else None
             self._writer = CsvWriter(
                 Path(folder) / "energy.csv", COLUMNS,
@@ -100,9 +117,11 @@ class EnergyRecorder:
 
     def after_step(self, sim, info) -> None:
         s = sim.state
-        fluid = s.fluid
-        force = s.acc[fluid] - self.gravity  # nu <lap u> + F_sps, per unit mass
-        self.viscous += info.dt * self.mass * float(np.sum(sim.particles.vel[fluid] * force))
+        fluid = self._fluid(sim)
+        n = fluid.shape[0]
+        force = s.acc[:n][fluid] - self.gravity  # nu <lap u> + F_sps, per unit mass
+        work = ranks_of(sim).sum(np.sum(sim.particles.vel[:n][fluid] * force))
+        self.viscous += info.dt * self.mass * float(work)
         t = sim.time
         if t >= self.next_time - 1e-9 * max(1.0, abs(t)):
             self._record(self.row(sim))
@@ -112,7 +131,8 @@ class EnergyRecorder:
     def _record(self, row: list[float]) -> None:
         self.last_time = row[0]
         if self._writer is None:
-            self.rows.append(row)
+            if self._ranks.root:
+                self.rows.append(row)
         else:
             self._writer.write_row(row)
 

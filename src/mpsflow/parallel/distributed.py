@@ -46,6 +46,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..analysis.energy import EnergyRecorder
 from ..build import build
 from ..cases import CaseSetup
 from ..errors import ParameterError
@@ -56,6 +57,8 @@ from ..particles import KIND_NAMES, Particles
 from ..physics.sps import SPS, Laminar
 from ..physics.surface import ZeroSurfacePressure
 from ..physics.walls import VelocityZone
+from ..probes.recording import ProbeRecorder
+from ..sampling import Ranks
 from ..simulation import following, landing_dt
 from ..solvers.petsc import petsc
 from ..stages.collide import collide
@@ -81,6 +84,9 @@ REBALANCE = 1.25
 # what the state holds per particle beyond the particles' arrays and a later step reads:
 # the closure's eddy viscosity (the next time step) and SPS energy (outputs)
 CARRIED = ("eddy_viscosity", "sps_k")
+# what a rebuild within the step (after the collisions) carries too: the explicit
+# acceleration, which the energy budget reads after the step (the viscous work)
+KEPT = ("acc",)
 
 
 class ParticlesLost(RuntimeError):
@@ -98,8 +104,13 @@ def world():
     return MPI.COMM_WORLD
 
 
-def check_distributable(model) -> None:
+def check_distributable(model, recorders=()) -> None:
     """A :class:`ParameterError` for what the distributed step does not support."""
+    for rec in recorders:
+        if not isinstance(rec, ProbeRecorder | EnergyRecorder):
+            raise ParameterError(f"a run on several MPI ranks records probes and the "
+                                 f"energy budget only, not {type(rec).__name__}; run it "
+                                 "on one rank")
     if any(type(zone) is not VelocityZone for zone in model.velocity_zones):
         raise ParameterError("a run on several MPI ranks supports plain velocity zones "
                              "only (the jet's kinematic zone keeps state per particle); "
@@ -144,6 +155,7 @@ class DistributedRun:
                  rebalance: float | None = REBALANCE, restored: tuple[dict, dict] | None = None):
         self.comm = world() if comm is None else comm
         self.rank = self.comm.Get_rank()
+        self.ranks = Ranks(self.comm)  # how the recorders combine the ranks' sums
         # what can go wrong before the first message, decided by all ranks together, so
         # that a rank that fails here does not leave the others waiting for it
         try:
@@ -178,6 +190,9 @@ class DistributedRun:
         self.neighbors = parts.state.neighbors
         self.time, self.step_count = params.start_time, 0
         self.health = parts.health
+        self.recorders = parts.recorders
+        self._recorder_states: list[dict] | None = None
+        self._recording = False
         self.log = WarningLog() if self.rank == 0 else None
         self.warnings = 0
         self._stable_dt: float | None = None
@@ -208,12 +223,17 @@ class DistributedRun:
                                  "be imported; install PETSc and petsc4py with "
                                  "scripts/install-petsc.sh, or run on one rank") from None
         parts = build(params, setup)
-        check_distributable(parts.model)
+        check_distributable(parts.model, parts.recorders)
         if restored is not None:
             _load_particles(parts.state, restored[0])
         cell = params.cutoff + params.skin * params.particle_distance
         return parts, rcb(parts.state.particles.pos, cell, self.comm.Get_size(),
                           directions=parts.model.period == 0.0)
+
+    @property
+    def particles(self) -> Particles:
+        """This rank's particles: owned (``n_owned``) first, then the halo."""
+        return self.state.particles
 
     # ------------------------------------------------------------ the particles
     def _localise(self, owned: dict[str, np.ndarray]) -> None:
@@ -223,7 +243,7 @@ class DistributedRun:
         local = self.exchange.build_halo(owned)
         self.ids = local.pop("id")
         self.lost = local.pop("lost")
-        carried = {name: local.pop(name) for name in CARRIED}
+        carried = {name: local.pop(name) for name in (*CARRIED, *KEPT) if name in local}
         state = State(Particles.from_arrays(local), self.time, self.step_count,
                       self.neighbors, self.solver)
         for name, values in carried.items():
@@ -242,17 +262,19 @@ class DistributedRun:
             wall.attach(state.particles)
         self.state = state
 
-    def owned(self) -> dict[str, np.ndarray]:
-        """This rank's particles' arrays (copies), ``id`` and :data:`CARRIED` among them."""
+    def owned(self, kept: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
+        """This rank's particles' arrays (copies), ``id``, :data:`CARRIED` and the
+        state arrays ``kept`` among them."""
         s = self.state
         n = self.n_owned
         return {**{k: v[:n].copy() for k, v in s.particles.arrays().items()},
-                **{k: getattr(s, k)[:n].copy() for k in CARRIED}, "id": self.ids[:n].copy(),
-                "lost": self.lost[:n].copy()}
+                **{k: getattr(s, k)[:n].copy() for k in (*CARRIED, *kept)},
+                "id": self.ids[:n].copy(), "lost": self.lost[:n].copy()}
 
-    def update_neighbors(self) -> bool:
+    def update_neighbors(self, kept: tuple[str, ...] = ()) -> bool:
         """The collective rebuild: when a particle of any rank moved more than ``skin /
-        2`` since the last one, migrate, build the halo and the lists again."""
+        2`` since the last one, migrate (with the state arrays ``kept``), build the halo
+        and the lists again."""
         nl = self.neighbors
         n = self.n_owned
         pos = self.state.particles.pos
@@ -262,9 +284,9 @@ class DistributedRun:
             return False
         partition = self._new_partition()
         if partition is None:
-            owned = self.exchange.migrate(self.owned())
+            owned = self.exchange.migrate(self.owned(kept))
         else:
-            owned = self.exchange.repartition(self.owned(), partition)
+            owned = self.exchange.repartition(self.owned(kept), partition)
             self.partition = partition
             self.repartitions += 1
         self._localise(owned)
@@ -318,7 +340,7 @@ class DistributedRun:
         x.refresh(s.particles.pos, s.particles.vel)
         collide(m, s, dt)
         x.refresh(s.particles.pos, s.particles.vel)
-        rebuilds += int(self.update_neighbors())
+        rebuilds += int(self.update_neighbors(kept=KEPT))
         s = self.state
         p = s.particles
         number_density(m, s)
@@ -363,6 +385,8 @@ class DistributedRun:
         if abs(self.time - t_target) <= 1e-9 * max(1.0, abs(t_target)):
             self.time = self.state.time = t_target
         self.check_health(info)
+        for rec in self.recorders:  # collective: every rank samples its own particles
+            rec.after_step(self, info)
         return info
 
     def check_health(self, info: StepInfo) -> None:
@@ -471,6 +495,12 @@ class DistributedRun:
                    "next_checkpoint": -1.0 if nc is None else float(nc),
                    "case": self.schedule.case, "ranks": int(self.comm.Get_size()),
                    "health.drive_speed": float(health["drive_speed"])}
+        for i, rec in enumerate(self.recorders):  # the same on every rank
+            for key, value in rec.state_dict().items():
+                if isinstance(value, np.ndarray):
+                    arrays[f"g.recorder{i}.{key}"] = np.array(value, copy=True)
+                else:
+                    scalars[f"recorder{i}.{key}"] = value
         return arrays, scalars
 
     def _restore_scalars(self, arrays: dict, scalars: dict) -> None:
@@ -482,6 +512,40 @@ class DistributedRun:
         self.next_checkpoint = None if nc < 0 else nc
         self.health.load_state_dict({"drive_speed": scalars["health.drive_speed"],
                                      "dts": arrays["g.health.dts"]})
+        states = []
+        for i in range(len(self.recorders)):
+            prefix = f"recorder{i}."
+            state = {k[len(prefix):]: v for k, v in scalars.items() if k.startswith(prefix)}
+            state.update({k[len(prefix) + 2:]: v for k, v in arrays.items()
+                          if k.startswith("g." + prefix)})
+            states.append(state)
+        self._recorder_states = states
+
+    def start_recorders(self, folder=None) -> None:
+        """Start the recorders (once; collective), their files in ``folder`` written by
+        rank 0, with the state of the checkpoint the run was restored from."""
+        if self._recording:
+            return
+        self._recording = True
+        for i, rec in enumerate(self.recorders):
+            rec.start(self, folder)
+            if self._recorder_states is not None:
+                rec.load_state_dict(self._recorder_states[i])
+
+    def finish_recorders(self) -> None:
+        """Close the recorders' files at the end of the run (collective: the energy
+        budget's last row)."""
+        for rec in self.recorders:
+            rec.finish(self)
+
+    def summary_items(self) -> dict:
+        """What the recorders add to ``summary.json`` (the energy budget); collective."""
+        out: dict = {}
+        for rec in self.recorders:
+            items = getattr(rec, "summary_items", None)
+            if items is not None:
+                out.update(items(self))
+        return out
 
     def _checkpoint_due(self) -> bool:
         sc = self.schedule
@@ -491,7 +555,7 @@ class DistributedRun:
         return self.next_checkpoint is not None and self.time >= self.next_checkpoint - eps
 
     def run(self, end_time: float | None = None, writer=None, on_step=None,
-            checkpoint=None) -> int:
+            checkpoint=None, folder=None) -> int:
         """Run to ``end_time`` (default: the case's) with the serial run's steps, which
         land on every output and checkpoint time; ``writer(self, index)`` writes output
         ``index`` (the first at the start of a new run), ``on_step(self, info)`` follows
@@ -500,7 +564,9 @@ class DistributedRun:
         start of a new run, on the serial run's schedule (``checkpoint_interval``,
         ``checkpoint_steps``) and at the end.  A health stop writes the checkpoint of the
         last healthy output and raises :class:`~mpsflow.health.SimulationError` naming
-        it.  Returns the steps taken."""
+        it.  The recorders (probes, the energy budget) start first, their files in
+        ``folder`` (None: rows kept in memory on rank 0), sample after every step and
+        are finished at the case's end.  Returns the steps taken."""
         sc = self.schedule
         end = sc.end_time if end_time is None else min(end_time, sc.end_time)
         eps = 1e-9 * max(1.0, end)
@@ -514,6 +580,7 @@ class DistributedRun:
             written = int(data[1]["step"])
             return checkpoint(data)
 
+        self.start_recorders(folder)
         if self.step_count == 0 and self.output_count == 0:
             if writer is not None:
                 writer(self, 0)
@@ -557,6 +624,8 @@ class DistributedRun:
                 healthy = self.checkpoint_data()
         if self.time >= sc.end_time - eps and self.step_count > 0 and written != self.step_count:
             save()
+        if self.time >= sc.end_time - eps:
+            self.finish_recorders()
         if self.log is not None:
             self.log.flush()
         return steps

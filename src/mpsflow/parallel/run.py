@@ -3,7 +3,9 @@
 Every rank writes its own particles of an output as one ``.vtu`` piece
 (``particles_NNNNNN_R.vtu``, ``R`` the rank); rank 0 writes the ``.pvtu`` that joins
 them (:func:`mpsflow.io.vtk.write_pvtu`), the one ``particles.pvd`` of the run, and
-``parameters.json`` and ``summary.json``.  :func:`mpsflow.read_output` reads the
+``parameters.json`` and ``summary.json`` (with the ``energy`` of the run), and the
+probes' and the energy budget's CSV files (``probes/NAME.csv``, ``energy.csv``), each
+row the sums of all ranks.  :func:`mpsflow.read_output` reads the
 folder as that of a serial run (particles in ``id`` order).
 
 Checkpoints (:mod:`.checkpoint`: a file per rank and a manifest) are written on the
@@ -265,13 +267,15 @@ def _execute(run, params, out: Path, quiet: bool, resumed: bool) -> int:
 
         t0 = time.perf_counter()
         try:
-            steps = run.run(writer=writer, on_step=after, checkpoint=checkpoint)
+            steps = run.run(writer=writer, on_step=after, checkpoint=checkpoint,
+                            folder=out)
         finally:
             if progress is not None:
                 progress.close()
         wall = time.perf_counter() - t0
         total = comm.allreduce(traffic)  # NumPy arrays: summed element by element
         lost = comm.allreduce(int(run.lost[:run.n_owned].sum()))
+        recorded = run.summary_items()  # the energy budget, summed over the ranks
     except SimulationError as exc:  # found by every rank at once (check_health)
         if rank == 0:
             print(f"{PROG}: run stopped by a health check at {exc}", file=sys.stderr)
@@ -289,7 +293,7 @@ def _execute(run, params, out: Path, quiet: bool, resumed: bool) -> int:
                    "solver_iterations_max": int(max(iterations, default=0)),
                    "messages_per_step": float(total[0] / max(steps, 1)),
                    "bytes_per_step": float(total[1] / max(steps, 1)),
-                   "parameters": params.model_dump(mode="json")}
+                   "parameters": params.model_dump(mode="json"), **recorded}
         atomic_write_text(out / "summary.json", json.dumps(summary, indent=2, sort_keys=True))
         if not quiet:
             print(f"{PROG}: {params.case} finished: {steps} steps to t = {run.time:g} s in "

@@ -16,7 +16,18 @@ import numpy as np
 from .._version import __version__
 from ..io.csvfile import CsvWriter
 from ..particles import FLUID
-from ..sampling import SUPPORT_RADIUS, WallSurface, lattice_count, pairs_within, shepard
+from ..sampling import (
+    SERIAL,
+    SUPPORT_RADIUS,
+    Ranks,
+    WallSurface,
+    lattice_count,
+    owned_count,
+    pairs_within,
+    ranks_of,
+    shepard_average,
+    shepard_sums,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..params import Parameters, ProbeSpec
@@ -45,7 +56,10 @@ def default_interval(spec: ProbeSpec, params: Parameters) -> float:
 class ProbeRecorder:
     """Base of the probe recorders: schedule, CSV file, restart state.
 
-    ``rows`` keeps every sample in memory when the run has no output folder.
+    ``rows`` keeps every sample in memory when the run has no output folder.  On several
+    ranks (a :class:`~mpsflow.parallel.distributed.DistributedRun`) every rank samples
+    its own particles, the ranks' sums are combined (:class:`~mpsflow.sampling.Ranks`)
+    and rank 0 alone writes the file or keeps the rows.
     """
 
     spec: ProbeSpec
@@ -58,6 +72,7 @@ class ProbeRecorder:
     next_time: float = 0.0
     samples: int = 0
     _writer: CsvWriter | None = None
+    _ranks: Ranks = SERIAL
 
     def __post_init__(self) -> None:
         self.next_time = self.start_time
@@ -83,7 +98,8 @@ class ProbeRecorder:
 
     def start(self, sim, folder: Path | None) -> None:
         self.rows = []
-        if folder is None:
+        self._ranks = ranks_of(sim)
+        if folder is None or not self._ranks.root:
             self._writer = None
             return
         path = Path(folder) / "probes" / f"{self.spec.name}.csv"
@@ -97,7 +113,8 @@ class ProbeRecorder:
             return
         rows = self.sample(sim)
         if self._writer is None:
-            self.rows.extend(rows)
+            if self._ranks.root:
+                self.rows.extend(rows)
         else:
             for row in rows:
                 self._writer.write_row(row)
@@ -130,7 +147,7 @@ class PointRecorder(ProbeRecorder):
     points: np.ndarray = field(default_factory=lambda: np.zeros((1, 2)))
     surface: WallSurface | None = None
     wall_sensor: np.ndarray | None = None  # per point, decided at the first sample
-    _wall_pairs: tuple | None = None
+    _wall_pairs: tuple | None = None  # (particles, n, pairs...) while they hold
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -156,47 +173,71 @@ class PointRecorder(ProbeRecorder):
                     + self.value_columns() + ["particles"])
         return ["time_s", *self.value_columns(), "particles"]
 
-    def wall_pairs(self, particles):
-        """``(point, particle, distance)`` of the surface wall particles that wall sensors
-        average; kept while the particle count holds and no wall moves."""
-        if self._wall_pairs is not None and self._wall_pairs[0] == particles.n:
-            return self._wall_pairs[1:]
+    def wall_pairs(self, particles, owned: int | None = None, ranks: Ranks = SERIAL):
+        """``(point, particle, distance)`` of the surface wall particles (of the first
+        ``owned``, default all) that wall sensors average; kept while the particles and
+        their count hold and no wall moves.  ``ranks`` decides the wall sensors with the
+        other ranks' particles."""
+        cached = self._wall_pairs
+        if cached is not None and cached[0] is particles and cached[1] == particles.n:
+            return cached[2:]
         re = self.model.re_number_density
-        surface = np.nonzero(self.surface.mask(particles))[0]
+        surface = np.nonzero(self.surface.mask(particles)[:owned])[0]
         k, j, r = pairs_within(self.points, particles.pos[surface], re)
         if self.wall_sensor is None:
             near = np.bincount(k[r <= WALL_SENSOR_DISTANCE * self.model.d0],
                                minlength=len(self.points))
-            self.wall_sensor = near > 0
+            self.wall_sensor = ranks.sum(near) > 0
         on_wall = self.wall_sensor[k]
         pairs = (k[on_wall], surface[j[on_wall]], r[on_wall])
         if not self.model.moving_walls:
-            self._wall_pairs = (particles.n, *pairs)
+            self._wall_pairs = (particles, particles.n, *pairs)
         return pairs
 
-    def values(self, particles) -> tuple[np.ndarray, np.ndarray]:
+    def values(self, particles, owned: int | None = None,
+               ranks: Ranks = SERIAL) -> tuple[np.ndarray, np.ndarray]:
         """``(values (P, m), fluid counts (P,))`` at the points, columns as
-        :meth:`value_columns`."""
+        :meth:`value_columns`: the Shepard sums over the first ``owned`` particles
+        (default all), combined over the ``ranks``, then divided."""
         re = self.model.re_number_density
         npts = len(self.points)
-        fluid = np.nonzero(particles.kind == FLUID)[0]
+        fluid = np.nonzero(particles.kind[:owned] == FLUID)[0]
         k, j, r = pairs_within(self.points, particles.pos[fluid], re)
-        out = []
+        sums = []  # (num, den) of each quantity
         if "pressure" in self.spec.quantities:
-            kw, jw, rw = self.wall_pairs(particles)
+            kw, jw, rw = self.wall_pairs(particles, owned, ranks)
             kk = np.concatenate([k, kw])
             jj = np.concatenate([fluid[j], jw])
             rr = np.concatenate([r, rw])
-            p, _ = shepard(particles.pressure, kk, jj, rr, re, npts)
-            out.append(p[:, None])
+            num, den, _ = shepard_sums(particles.pressure, kk, jj, rr, re, npts)
+            sums.append((num[:, None], den))
         if "velocity" in self.spec.quantities:
-            v, _ = shepard(particles.vel, k, fluid[j], r, re, npts)
-            out.append(v)
+            num, den, _ = shepard_sums(particles.vel, k, fluid[j], r, re, npts)
+            sums.append((num, den))
         counts = np.bincount(k, minlength=npts)
+        if ranks.comm is not None:  # one message: every sum of every point
+            table = np.concatenate([c for num, den in sums for c in (num, den[:, None])]
+                                   + [counts[:, None]], axis=1)
+            table = ranks.sum(table)
+            counts = np.rint(table[:, -1]).astype(np.int64)
+            sums, c = [], 0
+            for width in self._widths():
+                sums.append((table[:, c:c + width], table[:, c + width]))
+                c += width + 1
+        out = [shepard_average(num, den) for num, den in sums]
         return np.concatenate(out, axis=1), counts
 
+    def _widths(self) -> list[int]:
+        """The columns of each quantity's Shepard numerator, as :meth:`values` sums them."""
+        widths = []
+        if "pressure" in self.spec.quantities:
+            widths.append(1)
+        if "velocity" in self.spec.quantities:
+            widths.append(self.model.dim)
+        return widths
+
     def sample(self, sim) -> list[list[Any]]:
-        vals, counts = self.values(sim.particles)
+        vals, counts = self.values(sim.particles, owned_count(sim), ranks_of(sim))
         t = float(sim.time)
         if not self.is_line:
             return [[t, *vals[0].tolist(), int(counts[0])]]
@@ -222,27 +263,37 @@ class GaugeRecorder(ProbeRecorder):
     def columns(self) -> list[str]:
         return ["time_s", "elevation_m", "particles"]
 
-    def elevation(self, particles) -> tuple[float, int]:
-        """``(elevation (m) or NaN, fluid particles in the band)``."""
+    def elevation(self, particles, owned: int | None = None,
+                  ranks: Ranks = SERIAL) -> tuple[float, int]:
+        """``(elevation (m) or NaN, fluid particles in the band)``: the band of the
+        first ``owned`` particles (default all), their neighbours among all, the
+        highest and the count combined over the ``ranks``."""
         d0 = self.model.d0
         x = float(self.spec.x)
         pos = particles.pos
         fluid = particles.kind == FLUID
-        band = np.nonzero(fluid & (np.abs(pos[:, 0] - x) <= d0))[0]
-        if band.size == 0:
-            return float("nan"), 0
-        radius = SUPPORT_RADIUS * d0
-        reach = fluid & (np.abs(pos[:, 0] - x) <= d0 + radius)
-        others = np.nonzero(reach)[0]
-        k, j, r = pairs_within(pos[band], pos[others], radius)
-        counts = np.bincount(k[r > 1e-12 * d0], minlength=band.size)
-        supported = band[counts >= self.min_neighbors]
-        if supported.size == 0:
-            return float("nan"), int(band.size)
-        return float(pos[supported, -1].max() + 0.5 * d0), int(band.size)
+        band = np.nonzero(fluid[:owned] & (np.abs(pos[:owned, 0] - x) <= d0))[0]
+        top = -np.inf
+        if band.size:
+            radius = SUPPORT_RADIUS * d0
+            reach = fluid & (np.abs(pos[:, 0] - x) <= d0 + radius)
+            others = np.nonzero(reach)[0]
+            k, j, r = pairs_within(pos[band], pos[others], radius)
+            counts = np.bincount(k[r > 1e-12 * d0], minlength=band.size)
+            supported = band[counts >= self.min_neighbors]
+            if supported.size:
+                top = pos[supported, -1].max()
+        n = band.size
+        if ranks.comm is not None:  # one message: the count and the highest of each rank
+            every = ranks.comm.allgather((int(n), float(top)))
+            n = sum(c for c, _ in every)
+            top = max(h for _, h in every)
+        if n == 0 or top == -np.inf:
+            return float("nan"), int(n)
+        return float(top + 0.5 * d0), int(n)
 
     def sample(self, sim) -> list[list[Any]]:
-        h, n = self.elevation(sim.particles)
+        h, n = self.elevation(sim.particles, owned_count(sim), ranks_of(sim))
         return [[float(sim.time), h, n]]
 
 
