@@ -88,6 +88,50 @@ def test_one_rank_is_the_serial_run_on_petsc():
     np.testing.assert_allclose(got["pressure"], sim.particles.pressure, rtol=0, atol=1e-6)
 
 
+PROBES = [{"name": "bottom", "type": "point", "position": [0.05, 0.0],
+           "quantities": ["pressure", "velocity"]},
+          {"name": "across", "type": "line", "start": [0.01, 0.05], "end": [0.3, 0.05],
+           "points": 7},
+          {"name": "front", "type": "gauge", "x": 0.1}]
+
+
+def test_probes_and_the_energy_on_one_rank_are_the_serial_run_s(tmp_path):
+    """The recorders of a distributed run on one rank (rows in memory, and the files
+    and summary.json of the command's path) against the serial run's."""
+    from mpsflow.cli import prepare_output_folder
+    from mpsflow.parallel.distributed import DistributedRun
+    from mpsflow.parallel.run import run_distributed
+
+    params, setup = case(end_time=0.02, probes=PROBES)
+    run = DistributedRun(params, setup, MPI.COMM_SELF)
+    run.run()
+    sim = Simulation(*case(end_time=0.02, probes=PROBES))
+    sim.run()
+    assert len(run.recorders) == len(sim.recorders) == 4
+    for got, want in zip(run.recorders, sim.recorders, strict=True):
+        a, b = got.data(), want.data()
+        assert a.keys() == b.keys() and len(a["time_s"]) == len(b["time_s"]) >= 4
+        for name in b:
+            np.testing.assert_allclose(a[name], b[name], rtol=1e-9,
+                                       atol=1e-9 * np.nanmax(np.abs(b[name])))
+    assert run_distributed(params, setup, tmp_path / "d", prepare_output_folder, True) == 0
+    import json
+
+    summary = json.loads((tmp_path / "d" / "summary.json").read_text())
+    assert summary["energy"].keys() == sim.summary()["energy"].keys()
+    for name in ("bottom", "across", "front"):
+        assert (tmp_path / "d" / "probes" / f"{name}.csv").is_file()
+    assert (tmp_path / "d" / "energy.csv").is_file()
+
+
+def test_a_recorder_of_its_own_is_refused():
+    from mpsflow.build import build_model
+    from mpsflow.parallel.distributed import check_distributable
+
+    with pytest.raises(ParameterError, match="probes and the energy budget only"):
+        check_distributable(build_model(*case()), [object()])
+
+
 def test_lost_particles_are_caught():
     from mpsflow.parallel.distributed import DistributedRun, ParticlesLost
 

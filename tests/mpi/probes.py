@@ -1,20 +1,24 @@
 """Probes and the energy budget of ``mpsflow run`` on several ranks, under MPI::
 
     mpiexec -n 2 python tests/mpi/probes.py
+    mpiexec -n 2 python tests/mpi/probes.py --case dam-break-lobovsky
 
 Runs the 2D dam break (d0 = L/20, 0.05 s, PETSc, tolerance 1e-10) with probes given by
 ``--set``: a wall sensor on the bottom, a point in the fluid (pressure and velocity), a
-line across the column and two gauges.  Once straight to the end, and once to 0.03 s
-then ``mpsflow run --resume --end-time 0.05`` (the recorders' state from the distributed
-checkpoint).  Rank 0 then runs the serial case and asserts that every probe CSV and
-``energy.csv`` of both distributed runs has the serial file's rows (the same times,
-points and particle counts, NaN where the serial one has NaN) with values within 1e-9
-of the largest magnitude of their column, and that ``summary.json`` has the serial
-``energy`` within the same bound.  A failure on any rank aborts all of them.
+line across the column and two gauges; or the Lobovsky dam break with its own probes
+(wall sensors P1-P4, gauges H1-H4) at d0 = 1.61/70 m to 0.1 s.  Once straight to the
+end, and once to an earlier output time then ``mpsflow run --resume --end-time`` the
+end (the recorders' state from the distributed checkpoint).  Rank 0 then runs the
+serial case and asserts that every probe CSV and ``energy.csv`` of both distributed
+runs has the serial file's rows (the same times, points and particle counts, NaN where
+the serial one has NaN) with values within 1e-9 of the largest magnitude of their
+column, and that ``summary.json`` has the serial ``energy`` within the same bound.  A
+failure on any rank aborts all of them.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import tempfile
 from pathlib import Path
@@ -35,8 +39,11 @@ PROBES = ('probes=['
           '{name="across", type="line", start=[0.01, 0.05], end=[0.3, 0.05], points=12, '
           'interval=0.002}, '
           '{name="front", type="gauge", x=0.1}, {name="far", type="gauge", x=0.2}]')
-SETS = ["--set", f"particle_distance={D0}", "--set", "solver.method=petsc",
-        "--set", "solver.tolerance=1e-10", "--set", PROBES, "--quiet"]
+SOLVER = ["solver.method='petsc'", "solver.tolerance=1e-10"]
+CASES = {  # name: (--set, the end time, the time of the resumed checkpoint) in s
+    "dam-break": ([f"particle_distance={D0}", *SOLVER, PROBES], 0.05, 0.03),
+    "dam-break-lobovsky": ([f"particle_distance={1.61 / 70}", *SOLVER], 0.1, 0.06),
+}
 TOLERANCE = 1e-9
 
 
@@ -68,46 +75,48 @@ def compare(a: Path, b: Path) -> float:
     return worst
 
 
-def check() -> None:
+def check(name: str) -> None:
     comm = MPI.COMM_WORLD
     rank = comm.Get_rank()
+    sets, end, middle = CASES[name]
+    args = [a for item in sets for a in ("--set", item)] + ["--quiet"]
     root = Path(comm.bcast(tempfile.mkdtemp(prefix="mpsflow-mpi-") if rank == 0 else None))
-    code = main(["run", "dam-break", "--out", str(root / "a"), *SETS, "--end-time", "0.05"])
+    code = main(["run", name, "--out", str(root / "a"), *args, "--end-time", str(end)])
     assert code == 0, f"exit status {code}"
-    code = main(["run", "dam-break", "--out", str(root / "b"), *SETS, "--end-time", "0.03"])
+    code = main(["run", name, "--out", str(root / "b"), *args, "--end-time", str(middle)])
     assert code == 0, f"exit status {code}"
-    code = main(["run", "--resume", str(root / "b"), "--end-time", "0.05", "--quiet"])
+    code = main(["run", "--resume", str(root / "b"), "--end-time", str(end), "--quiet"])
     assert code == 0, f"resume: exit status {code}"
     comm.Barrier()
     if rank != 0:
         return
-    over = dict(particle_distance=D0, end_time=0.05,
-                solver={"method": "petsc", "tolerance": 1e-10})
     from mpsflow import config
 
-    probes = config.overrides_tree([PROBES])["probes"]
-    mpsflow.load_case("dam-break", root / "serial", probes=probes, **over).run()
+    mpsflow.load_case(name, root / "serial", end_time=end, **config.overrides_tree(sets)).run()
     names = sorted(p.name for p in (root / "serial" / "probes").iterdir())
-    assert len(names) == 5, names
+    assert len(names) == (5 if name == "dam-break" else 8), names
     serial_summary = json.loads((root / "serial" / "summary.json").read_text())["energy"]
     for run in ("a", "b"):
         worst = {}
-        for name in names:
-            worst[name[:-4]] = compare(root / run / "probes" / name,
-                                       root / "serial" / "probes" / name)
+        for csv in names:
+            worst[csv[:-4]] = compare(root / run / "probes" / csv,
+                                      root / "serial" / "probes" / csv)
         worst["energy"] = compare(root / run / "energy.csv", root / "serial" / "energy.csv")
         energy = json.loads((root / run / "summary.json").read_text())["energy"]
         scale = max(abs(v) for v in serial_summary.values())
         worst["summary"] = max(abs(energy[k] - v) / scale for k, v in serial_summary.items())
-        what = "straight" if run == "a" else "resumed at 0.03 s"
-        print(f"probes on {comm.Get_size()} ranks ({what}) against the serial run, largest "
+        what = "straight" if run == "a" else f"resumed at {middle} s"
+        print(f"{name}: probes on {comm.Get_size()} ranks ({what}) against the serial run, largest "
               "difference over the column's largest value: "
               + ", ".join(f"{k} {v:.2g}" for k, v in worst.items()), flush=True)
         assert max(worst.values()) <= TOLERANCE, worst
 
 
 if __name__ == "__main__":
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--case", default="dam-break", choices=sorted(CASES))
+    case = parser.parse_args().case
     try:
-        check()
+        check(case)
     except Exception as exc:  # a failure on one rank stops them all
         abort(MPI.COMM_WORLD, exc)

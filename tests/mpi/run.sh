@@ -4,7 +4,8 @@
 # agreement with the serial run in 2D and 3D (also with shifting, the mixed source, SPS
 # and a new cut of the domain at every rebuild), of periodic channels with a moving wall
 # (and with mirror walls), repeatability, the command's output, exit status 2 on every
-# rank when one finds bad input, the health checks on all ranks, a rank killed and its
+# rank when one finds bad input, the probes and the energy budget against the serial
+# run's files (straight and resumed), the health checks on all ranks, a rank killed and its
 # run resumed on other rank counts from its last checkpoint, and the abort of every
 # rank when one fails.  Run from the repository root.
 set -euo pipefail
@@ -28,6 +29,9 @@ timeout "$LIMIT" "${MPIEXEC[@]}" -n 3 python tests/mpi/channel_agreement.py
 timeout "$LIMIT" "${MPIEXEC[@]}" -n 3 python tests/mpi/channel_agreement.py \
     --set scheme.walls.kind=mirror
 timeout "$LIMIT" "${MPIEXEC[@]}" -n 2 python tests/mpi/cli_run.py
+# probes and the energy budget against the serial run's files, straight and resumed
+timeout "$LIMIT" "${MPIEXEC[@]}" -n 2 python tests/mpi/probes.py
+timeout "$LIMIT" "${MPIEXEC[@]}" -n 3 python tests/mpi/probes.py --case dam-break-lobovsky
 timeout 300 "${MPIEXEC[@]}" -n 2 python tests/mpi/bad_input.py
 # the health checks on all ranks: a warning as in the serial run, a stop (exit 3) on all
 timeout 300 "${MPIEXEC[@]}" -n 2 python tests/mpi/health.py
