@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -110,6 +111,7 @@ def check(name: str) -> None:
               "difference over the column's largest value: "
               + ", ".join(f"{k} {v:.2g}" for k, v in worst.items()), flush=True)
         assert max(worst.values()) <= TOLERANCE, worst
+    shutil.rmtree(root)
 
 
 if __name__ == "__main__":
