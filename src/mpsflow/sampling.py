@@ -2,7 +2,8 @@
 surface layer of the walls.
 
 Plain NumPy, vectorised; used by :mod:`mpsflow.probes` and usable on snapshots read
-back from files.  Distances in metres, ``d0`` the particle distance.
+back from files.  Distances in metres, ``d0`` the particle distance.  :class:`Ranks`
+combines the sums that the ranks of a distributed run take over their own particles.
 """
 
 from __future__ import annotations
