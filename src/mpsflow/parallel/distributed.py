@@ -30,7 +30,10 @@ of particle ids are checked after every step (:class:`ParticlesLost`), and so ar
 serial run's health checks, on the owned particles and combined over the ranks
 (:meth:`DistributedRun.check_health`).  :meth:`DistributedRun.checkpoint_data` is a
 rank's piece of a checkpoint (:mod:`.checkpoint`); ``restored`` starts a run from the
-particles of a checkpoint written on any number of ranks, cut anew.
+particles of a checkpoint written on any number of ranks, cut anew.  The probes and the
+energy budget (the case's recorders) sample after every step, each rank over its owned
+particles, their sums combined over the ranks (:class:`~mpsflow.sampling.Ranks`);
+their state is in the checkpoints.
 
 Moving walls move the particles of their group that a rank holds (re-attached after
 every migration); velocity zones and the periodic wrap act on each particle by its
@@ -529,7 +532,7 @@ class DistributedRun:
         self._recording = True
         for i, rec in enumerate(self.recorders):
             rec.start(self, folder)
-            if self._recorder_states is not None:
+            if self._recorder_states and self._recorder_states[i]:  # none in older ones
                 rec.load_state_dict(self._recorder_states[i])
 
     def finish_recorders(self) -> None:
