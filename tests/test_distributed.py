@@ -125,11 +125,10 @@ def test_probes_and_the_energy_on_one_rank_are_the_serial_run_s(tmp_path):
 
 
 def test_a_recorder_of_its_own_is_refused():
-    from mpsflow.build import build_model
-    from mpsflow.parallel.distributed import check_distributable
+    from mpsflow.parallel.distributed import check_recorders
 
     with pytest.raises(ParameterError, match="probes and the energy budget only"):
-        check_distributable(build_model(*case()), [object()])
+        check_recorders([object()])
 
 
 def test_lost_particles_are_caught():

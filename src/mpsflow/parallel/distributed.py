@@ -107,13 +107,18 @@ def world():
     return MPI.COMM_WORLD
 
 
-def check_distributable(model, recorders=()) -> None:
-    """A :class:`ParameterError` for what the distributed step does not support."""
+def check_recorders(recorders) -> None:
+    """A :class:`ParameterError` for a recorder that cannot run on several ranks: all
+    but the probes and the energy budget (a case's own)."""
     for rec in recorders:
         if not isinstance(rec, ProbeRecorder | EnergyRecorder):
             raise ParameterError(f"a run on several MPI ranks records probes and the "
                                  f"energy budget only, not {type(rec).__name__}; run it "
                                  "on one rank")
+
+
+def check_distributable(model) -> None:
+    """A :class:`ParameterError` for what the distributed step does not support."""
     if any(type(zone) is not VelocityZone for zone in model.velocity_zones):
         raise ParameterError("a run on several MPI ranks supports plain velocity zones "
                              "only (the jet's kinematic zone keeps state per particle); "
@@ -226,7 +231,8 @@ class DistributedRun:
                                  "be imported; install PETSc and petsc4py with "
                                  "scripts/install-petsc.sh, or run on one rank") from None
         parts = build(params, setup)
-        check_distributable(parts.model, parts.recorders)
+        check_distributable(parts.model)
+        check_recorders(parts.recorders)
         if restored is not None:
             _load_particles(parts.state, restored[0])
         cell = params.cutoff + params.skin * params.particle_distance
@@ -243,14 +249,17 @@ class DistributedRun:
         """Hold ``owned`` and its halo as the state; number the pressure rows; build
         the neighbour lists."""
         self.n_owned = owned["pos"].shape[0]
+        kept = {name: owned.pop(name) for name in KEPT if name in owned}  # no halo copies
         local = self.exchange.build_halo(owned)
         self.ids = local.pop("id")
         self.lost = local.pop("lost")
-        carried = {name: local.pop(name) for name in (*CARRIED, *KEPT) if name in local}
+        carried = {name: local.pop(name) for name in CARRIED}
         state = State(Particles.from_arrays(local), self.time, self.step_count,
                       self.neighbors, self.solver)
         for name, values in carried.items():
             getattr(state, name)[:] = values
+        for name, values in kept.items():
+            getattr(state, name)[:self.n_owned] = values
         state.fluid &= ~self.lost
         owned_rows = int(np.count_nonzero(state.pressure_carrier[:self.n_owned]))
         first = self.comm.exscan(owned_rows) or 0
