@@ -36,6 +36,7 @@ import numpy as np
 
 from .._version import __version__
 from ..io.csvfile import CsvWriter
+from ..kernels import stages
 from ..sampling import SERIAL, Ranks, owned_count, ranks_of
 
 COLUMNS = ["time_s", "kinetic_J", "potential_J", "mechanical_J", "viscous_J", "other_J"]
@@ -117,10 +118,9 @@ class EnergyRecorder:
 
     def after_step(self, sim, info) -> None:
         s = sim.state
-        fluid = self._fluid(sim)
-        n = fluid.shape[0]
-        force = s.acc[:n][fluid] - self.gravity  # nu <lap u> + F_sps, per unit mass
-        work = ranks_of(sim).sum(np.sum(sim.particles.vel[:n][fluid] * force))
+        # nu <lap u> + F_sps, per unit mass, against the velocity
+        power = stages.explicit_power(sim.particles.vel, s.acc, self.gravity, self._fluid(sim))
+        work = ranks_of(sim).sum(power)
         self.viscous += info.dt * self.mass * float(work)
         t = sim.time
         if t >= self.next_time - 1e-9 * max(1.0, abs(t)):

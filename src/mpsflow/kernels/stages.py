@@ -98,6 +98,20 @@ def explicit_acceleration_mirrored(pos, vel, offsets, indices, re, coef, period,
             acc[i, 2] = coef * s2 + force[i, 2] + gravity[2]
 
 
+@nb.njit(cache=True)
+def explicit_power(vel, acc, gravity, active):
+    """``sum_i u_i . (acc_i - g)`` over the first ``active.shape[0]`` particles with
+    ``active[i]``: the power of the explicit forces but gravity, per unit mass (one
+    thread, in particle order, so the sum does not depend on the thread count)."""
+    dim = vel.shape[1]
+    total = 0.0
+    for i in range(active.shape[0]):
+        if active[i]:
+            for d in range(dim):
+                total += vel[i, d] * (acc[i, d] - gravity[d])
+    return total
+
+
 @nb.njit(cache=True, parallel=True)
 def predict(pos, vel, acc, active, dt):
     """``u* = u + dt acc``, ``r* = r + dt u*`` at the ``active`` particles."""
