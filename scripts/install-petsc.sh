@@ -8,7 +8,7 @@
 # beside NumPy 2; building petsc4py against the system PETSc avoids that.
 #
 #   scripts/install-petsc.sh            # as root (or with sudo available)
-#   PYTHON=/path/to/python scripts/install-petsc.sh
+#   PYTHON=.venv/bin/python scripts/install-petsc.sh   # another interpreter
 set -euo pipefail
 
 PYTHON=${PYTHON:-python}
