@@ -22,6 +22,7 @@ from .pairs import (
     each_within,
     pair_weight,
     store,
+    two_displacement_sums,
     vector_difference,
     weight,
 )
@@ -46,23 +47,12 @@ def _gradient_term(acc, data, pos, period, i, j, r2, w):
     """``g += (phi_j - phi_i) v_ij``, ``v += v_ij`` with ``v_ij = r_ij w / r^2``, and the
     minimum of ``phi``; ``data = (phi, phi_i)``."""
     g0, g1, g2, v0, v1, v2, phi_hat = acc
-    dim = pos.shape[1]
     phi_j = data[0][j]
     if phi_j < phi_hat:
         phi_hat = phi_j
     f = w / r2
-    fd = f * (phi_j - data[1])
-    dx = component(pos, i, j, 0, period)
-    g0 += fd * dx
-    v0 += f * dx
-    if dim > 1:
-        dx = component(pos, i, j, 1, period)
-        g1 += fd * dx
-        v1 += f * dx
-    if dim > 2:
-        dx = component(pos, i, j, 2, period)
-        g2 += fd * dx
-        v2 += f * dx
+    g0, g1, g2, v0, v1, v2 = two_displacement_sums((g0, g1, g2, v0, v1, v2),
+                                                   f * (phi_j - data[1]), f, pos, period, i, j)
     return g0, g1, g2, v0, v1, v2, phi_hat
 
 

@@ -186,6 +186,27 @@ def vector_difference(acc, data, pos, period, i, j, r2, w):
 
 
 @nb.njit(cache=True, inline="always")
+def two_displacement_sums(acc, a, b, pos, period, i, j):
+    """``(s_0, s_1, s_2, t_0, t_1, t_2) += (a r_ij, b r_ij)``: two sums of the pair's
+    displacement ``r_ij = r_j - r_i`` with their own factors (components beyond ``dim``
+    stay 0), each component added to both before the next is taken."""
+    s0, s1, s2, t0, t1, t2 = acc
+    dim = pos.shape[1]
+    dx = component(pos, i, j, 0, period)
+    s0 += a * dx
+    t0 += b * dx
+    if dim > 1:
+        dx = component(pos, i, j, 1, period)
+        s1 += a * dx
+        t1 += b * dx
+    if dim > 2:
+        dx = component(pos, i, j, 2, period)
+        s2 += a * dx
+        t2 += b * dx
+    return s0, s1, s2, t0, t1, t2
+
+
+@nb.njit(cache=True, inline="always")
 def store(out, i, acc, scale):
     """``out[i, d] = scale * acc[d]`` for ``d < out.shape[1]`` (``acc`` a 3-tuple)."""
     dim = out.shape[1]

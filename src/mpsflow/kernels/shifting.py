@@ -23,30 +23,17 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from .pairs import component, each_within, store
+from .pairs import each_within, store, two_displacement_sums
 
 
 @nb.njit(cache=True, inline="always")
 def _shift_term(acc, data, pos, period, i, j, r2, w):
     """``g += r_ij (re/r - 1)/r^2`` within ``re`` and ``m += r_ij (re_n/r - 1)/r^2``
     within ``re_n``; ``data = (re, re_n)``, the loop's radius the larger of the two."""
-    g0, g1, g2, m0, m1, m2 = acc
-    dim = pos.shape[1]
     r = np.sqrt(r2)
     fg = (data[0] / r - 1.0) / r2 if r2 <= data[0] * data[0] else 0.0
     fm = (data[1] / r - 1.0) / r2 if r2 <= data[1] * data[1] else 0.0
-    dx = component(pos, i, j, 0, period)
-    g0 += fg * dx
-    m0 += fm * dx
-    if dim > 1:
-        dx = component(pos, i, j, 1, period)
-        g1 += fg * dx
-        m1 += fm * dx
-    if dim > 2:
-        dx = component(pos, i, j, 2, period)
-        g2 += fg * dx
-        m2 += fm * dx
-    return g0, g1, g2, m0, m1, m2
+    return two_displacement_sums(acc, fg, fm, pos, period, i, j)
 
 
 @nb.njit(cache=True, parallel=True)
