@@ -1,11 +1,10 @@
 """Mirror walls in the viscous term (scheme.walls.kind = "mirror", Morris, Fox & Zhu 1997):
-the kernel against its NumPy twin, the wall frame of a tank, exactness for a velocity
-linear in the distance from the wall, and the channel start-ups against their series
-(Morris et al. 1997 eqs. 21-22, mpsflow.analysis.channel)."""
+the wall frame of a tank, exactness for a velocity linear in the distance from the wall,
+and the channel start-ups against their series (Morris et al. 1997 eqs. 21-22,
+mpsflow.analysis.channel).  The kernel against its NumPy twin: tests/test_operators.py."""
 
 import numpy as np
 import pytest
-from conftest import random_cloud
 
 from mpsflow.analysis.channel import (
     binned_profile,
@@ -16,7 +15,6 @@ from mpsflow.analysis.channel import (
 from mpsflow.build import build_model
 from mpsflow.cases import get_case
 from mpsflow.geometry import WallBox, open_tank
-from mpsflow.kernels import reference as ref
 from mpsflow.kernels import stages
 from mpsflow.kernels.operators import lattice_reference
 from mpsflow.neighbors import build_pairs
@@ -27,30 +25,6 @@ from mpsflow.simulation import Simulation
 L = 1.0e-3
 NU = 1.0e-6
 CHECK_TIMES = (0.0225, 0.045, 0.1125, 0.225)
-
-
-@pytest.mark.parametrize("dim", [2, 3])
-@pytest.mark.parametrize("periodic", [False, True])
-def test_mirrored_kernel_matches_numpy_reference(dim, periodic, rng):
-    n = 300
-    pos, box, period = random_cloud(rng, n, dim, periodic)
-    re = 1.1
-    offsets, indices = build_pairs(pos, re + 0.3, period, np.zeros(dim))
-    vel = rng.standard_normal((n, dim))
-    force = rng.standard_normal((n, dim))
-    gravity = np.array([0.0, -9.81, 0.5][:dim])
-    fluid = rng.random(n) < 0.6
-    # the others behind a wall line: random unit normals, depths, some zero
-    normal = rng.standard_normal((n, dim))
-    normal /= np.linalg.norm(normal, axis=1)[:, None]
-    depth = np.where(rng.random(n) < 0.8, rng.random(n) * 0.5, 0.0)
-    normal[fluid], depth[fluid] = 0.0, 0.0
-    acc = np.empty((n, dim))
-    stages.explicit_acceleration_mirrored(pos, vel, offsets, indices, re, 0.37, period,
-                                          fluid, normal, depth, 4.0, force, gravity, acc)
-    expected = ref.explicit_acceleration_mirrored(pos, vel, re, 0.37, fluid, normal, depth,
-                                                  4.0, force, gravity, period)
-    assert np.allclose(acc, expected, rtol=1e-12, atol=1e-12)
 
 
 def test_the_frame_of_an_open_tank():

@@ -258,6 +258,18 @@ def test_stage_kernels_match_numpy_reference(dim, periodic, rng):
     p_ref, u_ref = ref.move_to_velocity(pos, vel, force, fluid, dt)
     assert np.array_equal(u, u_ref) and np.allclose(p, p_ref, rtol=1e-15, atol=0)
 
+    # the mirrored viscous sum (scheme.walls.kind = "mirror"): the particles that are not
+    # fluid behind a wall line, with random unit normals and depths, some zero
+    normal = rng.standard_normal((n, dim))
+    normal /= np.linalg.norm(normal, axis=1)[:, None]
+    depth = np.where(rng.random(n) < 0.8, rng.random(n) * 0.5, 0.0)
+    normal[fluid], depth[fluid] = 0.0, 0.0
+    stages.explicit_acceleration_mirrored(pos, vel, offsets, indices, re, 0.37, period,
+                                          fluid, normal, depth, 4.0, force, gravity, acc)
+    expected = ref.explicit_acceleration_mirrored(pos, vel, re, 0.37, fluid, normal, depth,
+                                                  4.0, force, gravity, period)
+    assert np.allclose(acc, expected, rtol=1e-12, atol=1e-12)
+
 
 @pytest.mark.parametrize("dim", [2, 3])
 def test_kernels_with_a_longer_list_ignore_pairs_beyond_the_radius(dim, rng):
