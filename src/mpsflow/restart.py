@@ -68,6 +68,14 @@ def snapshot(sim) -> tuple[dict, dict]:
     return copied, dict(scalars)
 
 
+def schedule_scalars(scalars: dict) -> tuple[float, int, int, float, float | None]:
+    """``(time, step, output_count, next_output, next_checkpoint)`` of a checkpoint's
+    scalars (``next_checkpoint`` None where none was scheduled, stored as -1)."""
+    nc = float(scalars["next_checkpoint"])
+    return (float(scalars["time"]), int(scalars["step"]), int(scalars["output_count"]),
+            float(scalars["next_output"]), None if nc < 0 else nc)
+
+
 def restore(sim, arrays: dict, scalars: dict) -> None:
     """Load a state written by :func:`checkpoint_data` into ``sim``, a simulation of the
     same case built afresh.  A checkpoint without caches gets a fresh neighbour list
@@ -84,12 +92,8 @@ def restore(sim, arrays: dict, scalars: dict) -> None:
     if "state.lost" in arrays:
         sim.lost[...] = arrays["state.lost"]
         s.fluid &= ~sim.lost
-    s.time = float(scalars["time"])
-    s.step = int(scalars["step"])
-    sim.output_count = int(scalars["output_count"])
-    sim.next_output = float(scalars["next_output"])
-    nc = float(scalars["next_checkpoint"])
-    sim.next_checkpoint = None if nc < 0 else nc
+    (s.time, s.step, sim.output_count, sim.next_output,
+     sim.next_checkpoint) = schedule_scalars(scalars)
     sim.stats.load_state_dict(_prefixed(arrays, scalars, "stats."))
     sim.health.load_state_dict(_prefixed(arrays, scalars, "health."))
     sim._recorder_states = [_prefixed(arrays, scalars, f"recorder{i}.")

@@ -61,6 +61,7 @@ from ..physics.sps import SPS, Laminar
 from ..physics.surface import ZeroSurfacePressure
 from ..physics.walls import VelocityZone
 from ..probes.recording import ProbeRecorder
+from ..restart import schedule_scalars
 from ..sampling import Ranks
 from ..simulation import following, landing_dt
 from ..solvers.petsc import petsc
@@ -516,12 +517,8 @@ class DistributedRun:
         return arrays, scalars
 
     def _restore_scalars(self, arrays: dict, scalars: dict) -> None:
-        self.time = float(scalars["time"])
-        self.step_count = int(scalars["step"])
-        self.output_count = int(scalars["output_count"])
-        self.next_output = float(scalars["next_output"])
-        nc = float(scalars["next_checkpoint"])
-        self.next_checkpoint = None if nc < 0 else nc
+        (self.time, self.step_count, self.output_count, self.next_output,
+         self.next_checkpoint) = schedule_scalars(scalars)
         self.health.load_state_dict({"drive_speed": scalars["health.drive_speed"],
                                      "dts": arrays["g.health.dts"]})
         states = []
