@@ -494,10 +494,8 @@ def resume(folder: Path | str, end_time: float | None = None) -> Simulation:
     checkpoint of another format or mpsflow version, one whose case no longer builds
     the same particles, and an ``end_time`` before the checkpoint's time.
     """
-    from .cases import get_case
     from .io.checkpoint import latest_checkpoint, load_checkpoint
     from .io.vtk import PvdSeries
-    from .params import ParameterError, describe_validation_error
 
     folder = Path(folder)
     if not folder.is_dir():
@@ -511,31 +509,9 @@ def resume(folder: Path | str, end_time: float | None = None) -> Simulation:
     ck = load_checkpoint(path)
     for stale in folder.glob(".*.tmp"):  # left by a run killed while writing
         stale.unlink(missing_ok=True)
-    if _major_minor(ck.version) != _major_minor(__version__):
-        raise ValueError(f"cannot resume from {path}: written by mpsflow {ck.version}, "
-                         f"this is mpsflow {__version__}")
-    name = ck.parameters.get("case")
-    try:
-        case = get_case(str(name))
-    except KeyError as exc:
-        raise ValueError(f"cannot resume from {path}: {exc.args[0]}") from None
-    stored = dict(ck.parameters)
-    t_ck = float(ck.scalars["time"])
-    extended = False
-    if end_time is not None:
-        if end_time < t_ck - 1e-9 * max(1.0, t_ck):
-            raise ValueError(f"cannot resume from {path} to --end-time {end_time:g} s: the "
-                             f"checkpoint is at t = {t_ck:.6g} s; give a later end time")
-        if end_time > float(stored["end_time"]):
-            stored["end_time"] = float(end_time)
-            extended = True
-    from pydantic import ValidationError
-
-    try:
-        params = case.parameters.model_validate(stored)
-    except ValidationError as exc:
-        raise ParameterError(f"cannot resume from {path}: "
-                             f"{describe_validation_error(exc)}") from None
+    case, params = resumed_parameters(path, ck.parameters, ck.version,
+                                      float(ck.scalars["time"]), end_time)
+    extended = params.end_time > float(ck.parameters["end_time"])
     sim = Simulation(params, case.build(params), folder)
     try:
         sim.restore(ck.arrays, ck.scalars)
@@ -556,6 +532,40 @@ def resume(folder: Path | str, end_time: float | None = None) -> Simulation:
 
 def _major_minor(version: str) -> tuple[str, ...]:
     return tuple(version.split(".")[:2])
+
+
+def resumed_parameters(where, stored: dict, version: str, time: float,
+                       end_time: float | None):
+    """``(case, parameters)`` a checkpoint at ``where`` resumes with: written by mpsflow
+    ``version`` (the same major.minor as this one) with the resolved parameters
+    ``stored`` at the physical time ``time``; an ``end_time`` after the stored end extends
+    the run, one before ``time`` is refused.  Every refusal is one line naming ``where``
+    (``ValueError``, :class:`~mpsflow.params.ParameterError`)."""
+    from pydantic import ValidationError
+
+    from .cases import get_case
+    from .params import ParameterError, describe_validation_error
+
+    if _major_minor(version) != _major_minor(__version__):
+        raise ValueError(f"cannot resume from {where}: written by mpsflow {version}, "
+                         f"this is mpsflow {__version__}")
+    try:
+        case = get_case(str(stored.get("case")))
+    except KeyError as exc:
+        raise ValueError(f"cannot resume from {where}: {exc.args[0]}") from None
+    stored = dict(stored)
+    if end_time is not None:
+        if end_time < time - 1e-9 * max(1.0, time):
+            raise ValueError(f"cannot resume from {where} to --end-time {end_time:g} s: the "
+                             f"checkpoint is at t = {time:.6g} s; give a later end time")
+        if end_time > float(stored["end_time"]):
+            stored["end_time"] = float(end_time)
+    try:
+        params = case.parameters.model_validate(stored)
+    except ValidationError as exc:
+        raise ParameterError(f"cannot resume from {where}: "
+                             f"{describe_validation_error(exc)}") from None
+    return case, params
 
 
 def save_json(path: Path, obj: dict) -> None:

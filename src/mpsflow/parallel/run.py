@@ -193,37 +193,15 @@ def _load_resume(folder: Path, end_time: float | None):
     """``(params, setup, (arrays, scalars))`` of the latest distributed checkpoint in
     ``folder``; a one-line ``ValueError``/``CheckpointError`` otherwise (the same on
     every rank: every rank reads the same files)."""
-    from ..cases import get_case
-    from ..params import describe_validation_error
+    from ..simulation import resumed_parameters
     from .checkpoint import load
 
     if not folder.is_dir():
         raise ValueError(f"cannot resume: '{folder}' is not a folder")
     stored, version, arrays, scalars, ranks = load(folder)
-    if version.split(".")[:2] != __version__.split(".")[:2]:
-        raise ValueError(f"cannot resume from {folder}: written by mpsflow {version}, "
-                         f"this is mpsflow {__version__}")
-    try:
-        case = get_case(str(stored.get("case")))
-    except KeyError as exc:
-        raise ValueError(f"cannot resume from {folder}: {exc.args[0]}") from None
-    stored = dict(stored)
-    old_end = float(stored["end_time"])
-    t_ck = float(scalars["time"])
-    if end_time is not None:
-        if end_time < t_ck - 1e-9 * max(1.0, t_ck):
-            raise ValueError(f"cannot resume from {folder} to --end-time {end_time:g} s: "
-                             f"the checkpoint is at t = {t_ck:.6g} s; give a later end time")
-        if end_time > float(stored["end_time"]):
-            stored["end_time"] = float(end_time)
-    from pydantic import ValidationError
-
-    try:
-        params = case.parameters.model_validate(stored)
-    except ValidationError as exc:
-        raise ParameterError(f"cannot resume from {folder}: "
-                             f"{describe_validation_error(exc)}") from None
-    scalars = {**scalars, "ranks": ranks, "end_time": old_end}
+    case, params = resumed_parameters(folder, stored, version, float(scalars["time"]),
+                                      end_time)
+    scalars = {**scalars, "ranks": ranks, "end_time": float(stored["end_time"])}
     return params, case.build(params), (arrays, scalars)
 
 
