@@ -21,6 +21,17 @@ from .atomic import atomic_write_text
 from .vtk import PvdSeries, write_vtu
 
 
+def provenance_fields(provenance: dict) -> dict:
+    """The field data every output file of a run carries, from its provenance
+    (``{"mpsflow_version": ..., "parameters": {...}}``): the version, the scheme's name,
+    and the resolved parameters as JSON (the scheme's parts in full)."""
+    parameters = provenance["parameters"]
+    scheme = parameters.get("scheme", {}) if isinstance(parameters, dict) else {}
+    return {"mpsflow_version": provenance["mpsflow_version"],
+            "scheme": str(scheme.get("name", "")),
+            "parameters": json.dumps(parameters, sort_keys=True)}
+
+
 class OutputWriter:
     """Writes one run's folder.  It knows particles and named fields, not the solver:
     ``write(pos, arrays, field)`` takes the positions ``(N, dim)``, the point arrays
@@ -33,6 +44,7 @@ class OutputWriter:
         self.folder = Path(folder)
         self.folder.mkdir(parents=True, exist_ok=True)
         self.provenance = provenance
+        self._provenance_fields = provenance_fields(provenance)
         self.write_vtu = write_vtu
         self.name = name
         self.series = PvdSeries(self.folder, name)
@@ -41,13 +53,8 @@ class OutputWriter:
         )
 
     def _field(self, field: dict) -> dict:
-        """The field data of a file: its own, and the provenance of the run (the version,
-        the scheme's name, and the resolved parameters as JSON, the scheme's parts in full)."""
-        parameters = self.provenance["parameters"]
-        scheme = parameters.get("scheme", {}) if isinstance(parameters, dict) else {}
-        return {**field, "mpsflow_version": self.provenance["mpsflow_version"],
-                "scheme": str(scheme.get("name", "")),
-                "parameters": json.dumps(parameters, sort_keys=True)}
+        """The field data of a file: its own and the run's (:func:`provenance_fields`)."""
+        return {**field, **self._provenance_fields}
 
     def write(self, pos: np.ndarray, arrays: dict[str, np.ndarray], field: dict,
               index: int) -> None:

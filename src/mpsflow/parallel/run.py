@@ -36,6 +36,7 @@ from .._version import __version__
 from ..errors import ParameterError
 from ..health import SimulationError
 from ..io.atomic import atomic_write_text
+from ..io.output import provenance_fields
 from ..io.vtk import PvdSeries, write_pvtu, write_vtu
 from .partition import PartitionError
 
@@ -74,6 +75,7 @@ class PieceWriter:
         self.comm = comm
         self.rank = comm.Get_rank()
         self.name = name
+        self.fields = provenance_fields(provenance)
         self.series = PvdSeries(self.folder, name) if self.rank == 0 else None
         if self.rank == 0 and resume_at is not None:  # a resumed run: outputs up to now
             try:
@@ -94,8 +96,8 @@ class PieceWriter:
     def __call__(self, run, index: int) -> None:
         """Output ``index`` of ``run`` (a :class:`~.distributed.DistributedRun`)."""
         field = {"time": float(run.time), "step": int(run.step_count),
-                 "case": run.schedule.case, "mpsflow_version": __version__,
-                 "ranks": int(self.comm.Get_size())}
+                 "case": run.schedule.case, "ranks": int(self.comm.Get_size()),
+                 **self.fields}
         arrays = run.point_arrays()
         pos = run.state.particles.pos[:run.n_owned]
         piece = f"{self.name}_{index:06d}_{self.rank}.vtu"
