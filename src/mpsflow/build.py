@@ -36,6 +36,7 @@ from .physics.pressure_gradient import make_pressure_gradient
 from .physics.shifting import make_shifting
 from .physics.source import make_source
 from .physics.surface import SURFACE_PRESSURES, SURFACES
+from .physics.velocity_filter import VELOCITY_FILTERS
 from .physics.wall_pressure import WALL_PRESSURES
 from .physics.wall_treatment import WALL_TREATMENTS
 from .solvers.linear import make_linear_solver
@@ -108,6 +109,8 @@ def build_model(p: Parameters, setup: CaseSetup) -> Model:
     n0_g, _ = lattice_reference(dim, re_g, d0)
     n0_l, lam = lattice_reference(dim, re_l, d0)
     n0_sps, _ = lattice_reference(dim, p.sps.re * d0, d0)
+    re_f = sc.filter.radius * d0
+    n0_f, lam_f = lattice_reference(dim, re_f, d0)
     period = np.zeros(dim) if setup.period is None else np.asarray(setup.period, float)
     lower = np.zeros(dim) if setup.lower is None else np.asarray(setup.lower, float)
     return Model(
@@ -138,6 +141,8 @@ def build_model(p: Parameters, setup: CaseSetup) -> Model:
             sc.laplacian.correction_fit),
         shifting=make_shifting(sc.shifting.kind, sc.shifting.coefficient, d0, re_g, n0_g,
                                re_l),
+        velocity_filter=VELOCITY_FILTERS[sc.filter.kind](sc.filter.strength, d0, re_f, n0_f,
+                                                         lam_f),
     )
 
 

@@ -14,9 +14,10 @@ A scheme is a named set of choices (:data:`SCHEMES`), one table per part::
 
 The parts: the number density (its radius), the pressure source of the Poisson equation,
 the pressure gradient, the Laplacian, the free-surface detection, the walls, particle
-shifting and the collision correction.  What each kind means is in :mod:`mpsflow.physics`
-(the models; each module's registry, e.g. ``GRADIENTS``, gives a part its allowed kinds,
-so a new variant is a model there and one entry in its registry) and ``docs/model.md``.
+shifting, the collision correction and the velocity filter.  What each kind means is in
+:mod:`mpsflow.physics` (the models; each module's registry, e.g. ``GRADIENTS``, gives a
+part its allowed kinds, so a new variant is a model there and one entry in its registry)
+and ``docs/model.md``.
 :mod:`mpsflow.build` turns the parts into the frozen model of the step (radii into
 metres, the ``n0`` of each radius), once.  Radii are in units of the particle distance
 ``d0``.
@@ -37,6 +38,7 @@ from .physics.pressure_gradient import GRADIENTS
 from .physics.shifting import SHIFTINGS
 from .physics.source import RATE_SCALES, SOURCES
 from .physics.surface import SURFACE_PRESSURES, SURFACES
+from .physics.velocity_filter import VELOCITY_FILTERS
 from .physics.wall_pressure import WALL_PRESSURES
 from .physics.wall_treatment import WALL_TREATMENTS
 from .trees import deep_merge
@@ -56,6 +58,7 @@ CollisionKind = Literal[tuple(COLLISIONS)]
 WallKind = Literal[tuple(WALL_TREATMENTS)]
 WallPressureKind = Literal[tuple(WALL_PRESSURES)]
 LaplacianCorrectionKind = Literal[tuple(LAPLACIAN_CORRECTIONS)]
+FilterKind = Literal[tuple(VELOCITY_FILTERS)]
 
 
 class Part(BaseModel):
@@ -179,6 +182,19 @@ class CollisionPart(Part):
     restitution: float = Field(0.2, ge=0.0, le=1.0, description="collision restitution")
 
 
+class FilterPart(Part):
+    """The particle-scale velocity filter before the prediction
+    (``physics/velocity_filter.py``)."""
+
+    kind: FilterKind = Field(
+        "none", description="velocity filter: none, or bilaplacian (du = -beta d0^4 L L u)"
+    )
+    strength: float = Field(
+        0.02, gt=0.0, le=0.05, description="bilaplacian: beta, a step (stable below 0.05)"
+    )
+    radius: float = Field(2.1, gt=1.0, le=6.0, description="radius of its Laplacians, in d0")
+
+
 # The named schemes: the parts each sets, over the parts' own defaults (which are the
 # 1999 method).  A new named scheme is one entry here; docs/model.md says what each is.
 SCHEMES: dict[str, dict[str, dict[str, Any]]] = {
@@ -226,6 +242,7 @@ class Scheme(Part):
     walls: WallsPart = Field(default_factory=WallsPart)
     shifting: ShiftingPart = Field(default_factory=ShiftingPart)
     collision: CollisionPart = Field(default_factory=CollisionPart)
+    filter: FilterPart = Field(default_factory=FilterPart)
 
     @model_validator(mode="before")
     @classmethod

@@ -18,6 +18,7 @@ from .neighbors import NeighborList
 from .particles import DUMMY, FLUID, WALL, Particles
 from .physics.consistency import NoLaplacianCorrection
 from .physics.shifting import NoShifting
+from .physics.velocity_filter import NoVelocityFilter
 from .physics.walls import MovingWall, VelocityZone
 from .solvers.linear import SolveInfo
 
@@ -77,6 +78,8 @@ class Model:
     shifting: object = NoShifting()
     # deferred correction of the PPE Laplacian (mpsflow.physics.consistency); off by default
     laplacian_correction: object = NoLaplacianCorrection()
+    # the particle-scale velocity filter (mpsflow.physics.velocity_filter); off by default
+    velocity_filter: object = NoVelocityFilter()
 
 
 @dataclass

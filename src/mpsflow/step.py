@@ -22,7 +22,7 @@ import numpy as np
 from .neighbors import wrap_periodic
 from .stages.collide import collide
 from .stages.correct import correct
-from .stages.explicit import explicit_forces
+from .stages.explicit import explicit_forces, filter_velocity
 from .stages.free_surface import detect_free_surface
 from .stages.neighbors import update_neighbors
 from .stages.number_density import number_density
@@ -81,6 +81,7 @@ def step(model: Model, s: State, dt: float, seam: Seam = SERIAL) -> StepInfo:
     s, rebuilt = seam.neighbors(model, s)
     rebuilds = int(rebuilt)
     explicit_forces(model, s)
+    filter_velocity(model, s, dt)
     predict(model, s, dt)
     seam.refresh(s.particles.pos, s.particles.vel)
     collide(model, s, dt)

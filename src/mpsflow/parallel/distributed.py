@@ -715,9 +715,9 @@ def _with_halo(model, refresh):
     """``model`` with ``refresh`` as the halo hook of the parts that read, within one
     call, values they computed at neighbours (the SPS closure's velocity gradient and
     stress, the extrapolated surface pressure, the gradient-divergence correction's last
-    pressure and gradient)."""
+    pressure and gradient, the velocity filter's first Laplacian)."""
     changes = {}
-    for name in ("closure", "surface_pressure", "laplacian_correction"):
+    for name in ("closure", "surface_pressure", "laplacian_correction", "velocity_filter"):
         part = getattr(model, name)
         if hasattr(part, "halo"):
             changes[name] = replace(part, halo=refresh)

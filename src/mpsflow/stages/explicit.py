@@ -1,4 +1,4 @@
-"""Stage 1a: the explicit forces (viscosity, gravity, SPS)."""
+"""Stage 1a: the explicit forces (viscosity, gravity, SPS) and the velocity filter."""
 
 from __future__ import annotations
 
@@ -17,3 +17,22 @@ def explicit_forces(model: Model, s: State) -> None:
                                    s.eddy_viscosity, s.sps_k)
         model.walls.viscous(p.pos, p.vel, nl.offsets, nl.indices, model.re_laplacian, coef,
                             model.period, s.fluid, s.sps_force, model.gravity, s.acc)
+
+
+def filter_velocity(model: Model, s: State, dt: float) -> None:
+    """Stage 1a, last: the velocity filter's change of one step
+    (:mod:`mpsflow.physics.velocity_filter`) into the explicit acceleration as
+    ``du/dt``, so the prediction applies it and the energy budget counts it with the
+    viscous work; nothing (not even a timer entry) without a filter."""
+    if model.velocity_filter.active:
+        _filter(model, s, dt)
+
+
+@timed("explicit_forces")
+def _filter(model: Model, s: State, dt: float) -> None:
+    p = s.particles
+    nl = s.neighbors
+    with per_particle():
+        model.velocity_filter.change(p.pos, p.vel, nl.offsets, nl.indices, model.period,
+                                     s.fluid, s.everyone, s.work)
+    s.acc += s.work / dt
