@@ -20,7 +20,7 @@ def observed_order(d0s, errors) -> float:
 
 def test_hydrostatic_pressure_error_is_first_order():
     # the hydrostatic case's scheme ("consistent", adaptive step), 1 s, d0 = 2, 1, 0.5 cm:
-    # relative L2 of the time-mean pressure against rho g (H - y); measured 8.39, 4.19,
+    # relative L2 of the time-mean pressure against rho g (H - y); measured 8.38, 4.18,
     # 2.08 %, order 1.005 (the half-cell offset of the Dirichlet surface, d0/2 of H; the
     # former remedy at dt <= 1 ms: 8.76, 4.35, 2.10 %, order 1.03)
     d0s = [0.02, 0.01, 0.005]

@@ -62,7 +62,7 @@ def test_still_water_energy_does_not_grow():
 
 
 @pytest.mark.xfail(strict=True, reason="at the adaptive step (6.4 ms) the case's scheme "
-                   "(consistent) lets the tank expand at the start: +0.25 % of the scale "
+                   "(consistent) lets the tank expand at the start: +0.26 % of the scale "
                    "within 1 s, 0.4 % by 10 s and no more (the column 0.24 % taller at "
                    "1 s); at dt <= 1 ms it does not")
 def test_still_water_energy_does_not_grow_at_the_adaptive_step():

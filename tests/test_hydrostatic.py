@@ -22,18 +22,48 @@ def ten_seconds():
     return run_tank(end_time=10.0)
 
 
-@pytest.mark.validation
-def test_hydrostatic_tank_stays_still_for_ten_seconds_at_the_adaptive_step(ten_seconds):
-    # the issue's targets: after 0.5 s the largest fluid speed below 0.005 sqrt(g H)
-    # (0.0070 m/s), no particle out of the tank; measured 2026-12-20 with one thread:
-    # 0.0048 sqrt(g H) (docs/model.md section 6)
-    r = ten_seconds
+def assert_still(r, name: str):
+    """The issue's still-water targets: after 0.5 s the largest fluid speed below
+    ``0.005 sqrt(g H)``, the pressure scatter at most 2 % of ``rho g H``, no particle out
+    of the tank."""
     after = float(r["speed"][r["t"] >= 0.5].max())
     limit = 0.005 * math.sqrt(G * r["depth"])
-    print(f"\nhydrostatic 20x20, 10 s, adaptive step: max speed after 0.5 s {after:.5f} m/s "
-          f"(limit {limit:.5f}), pressure L2 {100 * r['l2']:.2f} %, {r['steps']} steps")
+    print(f"\n{name}: max speed after 0.5 s {after:.5f} m/s (limit {limit:.5f}), "
+          f"pressure L2 {100 * r['l2']:.2f} %, scatter {100 * r['scatter']:.3f} %, "
+          f"{r['steps']} steps")
     assert r["outside"] == 0
     assert after < limit
+    assert r["scatter"] <= 0.02
+
+
+@pytest.mark.validation
+def test_hydrostatic_tank_stays_still_for_ten_seconds_at_the_adaptive_step(ten_seconds):
+    # measured 2026-12-20 with one thread: 0.0003 sqrt(g H), scatter 0.013 % (without the
+    # velocity filter 0.0048 sqrt(g H); docs/model.md section 6)
+    assert_still(ten_seconds, "hydrostatic 20x20, 10 s, adaptive step")
+
+
+@pytest.mark.validation
+def test_wide_tank_from_the_dam_break_stays_still_for_ten_seconds():
+    # the issue's second still tank: the dam-break tank with the column filling it (80 x 20
+    # at d0 = L/20 = 7.3 mm), scheme "consistent" (the library default is still the 1999
+    # scheme, which loses this tank within 0.3 s), adaptive step, 10 s; measured
+    # 2026-12-20 with one thread: 0.0003 sqrt(g H), scatter 0.01 %, L2 4.1 % (without the
+    # velocity filter the tank was lost at 4.1 s)
+    r = run_tank(end_time=10.0, case="dam-break", particle_distance=0.146 / 20,
+                 scheme="consistent", threads=1)
+    assert r["fluid"] == 1600
+    assert_still(r, "dam-break tank filled 80x20, 10 s, adaptive step")
+
+
+@pytest.mark.validation
+def test_hydrostatic_tank_stays_still_in_3d():
+    # the issue's 3D tank: the hydrostatic case in 3D, 20 x 10 x 20 fluid at d0 = 1 cm,
+    # 2 s, adaptive step; measured 2026-12-20 with one thread: 0.0006 sqrt(g H), scatter
+    # 0.04 %
+    r = run_tank(end_time=2.0, dim=3, gravity=[0.0, 0.0, -G], threads=1)
+    assert r["fluid"] == 4000
+    assert_still(r, "hydrostatic 20x10x20, 2 s, adaptive step")
 
 
 @pytest.mark.validation

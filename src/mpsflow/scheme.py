@@ -212,16 +212,18 @@ SCHEMES: dict[str, dict[str, dict[str, Any]]] = {
     },
     # the still-water scheme of docs/model.md section 6 (the hydrostatic case's): the
     # remedy's gradient, the mixed source with a weak density term (0.005), the pressure
-    # equation corrected towards the divergence of the gradient (three solves a step) and
+    # equation corrected towards the divergence of the gradient (three solves a step),
     # the dynamic stabilization of Tsuruta et al. (2013) at 0.95 d0 in place of the
-    # collision.  It keeps the 20 x 20 tank still 10 s at the adaptive step; a wide tank
-    # goes after about 4 s (a mode of the second row above the floor), and it is noisy in
-    # an impact
+    # collision, and the bi-Laplacian velocity filter (0.02 a step) that stops the slow
+    # modes of single particle rows.  It keeps both still tanks (the hydrostatic one and
+    # a wide one made from the dam break) still 10 s at the adaptive step, in 2D and 3D;
+    # in a dam break it creates energy (8 % at L/20, 17 % at L/40) and impacts come early
     "consistent": {
         "gradient": {"kind": "stabilized", "surface_walls": False},
         "source": {"kind": "mixed", "relaxation": 0.005},
         "laplacian": {"correction": "gradient-divergence", "correction_passes": 3},
         "collision": {"kind": "dynamic", "distance": 0.95},
+        "filter": {"kind": "bilaplacian", "strength": 0.02},
     },
 }
 
