@@ -217,7 +217,7 @@ SCHEMES: dict[str, dict[str, dict[str, Any]]] = {
     # collision, and the bi-Laplacian velocity filter (0.02 a step) that stops the slow
     # modes of single particle rows.  It keeps both still tanks (the hydrostatic one and
     # a wide one made from the dam break) still 10 s at the adaptive step, in 2D and 3D;
-    # in a dam break it creates energy (8 % at L/20, 17 % at L/40) and impacts come early
+    # its dam-break front runs further ahead of the experiments at L/40 than at L/20
     "consistent": {
         "gradient": {"kind": "stabilized", "surface_walls": False},
         "source": {"kind": "mixed", "relaxation": 0.005},

@@ -81,7 +81,7 @@ def step(model: Model, s: State, dt: float, seam: Seam = SERIAL) -> StepInfo:
     s, rebuilt = seam.neighbors(model, s)
     rebuilds = int(rebuilt)
     explicit_forces(model, s)
-    filter_velocity(model, s, dt)
+    filter_velocity(model, s)
     predict(model, s, dt)
     seam.refresh(s.particles.pos, s.particles.vel)
     collide(model, s, dt)

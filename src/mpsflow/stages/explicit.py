@@ -19,20 +19,21 @@ def explicit_forces(model: Model, s: State) -> None:
                             model.period, s.fluid, s.sps_force, model.gravity, s.acc)
 
 
-def filter_velocity(model: Model, s: State, dt: float) -> None:
+def filter_velocity(model: Model, s: State) -> None:
     """Stage 1a, last: the velocity filter's change of one step
-    (:mod:`mpsflow.physics.velocity_filter`) into the explicit acceleration as
-    ``du/dt``, so the prediction applies it and the energy budget counts it with the
-    viscous work; nothing (not even a timer entry) without a filter."""
+    (:mod:`mpsflow.physics.velocity_filter`) added to the velocities, from which the
+    prediction goes on; nothing (not even a timer entry) without a filter.  It is not in
+    the explicit acceleration, so the energy budget counts what it dissipates in the
+    numerical part, not as viscous work (which reads that acceleration)."""
     if model.velocity_filter.active:
-        _filter(model, s, dt)
+        _filter(model, s)
 
 
 @timed("explicit_forces")
-def _filter(model: Model, s: State, dt: float) -> None:
+def _filter(model: Model, s: State) -> None:
     p = s.particles
     nl = s.neighbors
     with per_particle():
         model.velocity_filter.change(p.pos, p.vel, nl.offsets, nl.indices, model.period,
                                      s.fluid, s.everyone, s.work)
-    s.acc += s.work / dt
+    p.vel += s.work
