@@ -53,7 +53,7 @@ class DistributedPetscCG(PetscCG):
         self.owned_rows = int(owned_rows)
         self.n_global = int(n_global)
 
-    def solve(self, A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray):
+    def solve(self, A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray, *, keep: bool = False):
         PETSc = self.PETSc
         k = self.owned_rows
         A = sp.csr_matrix(A)

@@ -52,8 +52,10 @@ class _CG:
     def preconditioner(self, A) -> tuple[LinearOperator | None, bool]:
         raise NotImplementedError
 
-    def solve(self, A: sp.csr_matrix, b: np.ndarray,
-              x0: np.ndarray) -> tuple[np.ndarray, SolveInfo]:
+    def solve(self, A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray, *,
+              keep: bool = False) -> tuple[np.ndarray, SolveInfo]:
+        """``A x = b`` from ``x0``; ``keep``: the next solve is with the same ``A`` (a
+        strategy may keep what it made of it; this one keeps nothing)."""
         if not np.any(b):
             return np.zeros_like(b), SolveInfo(0, 0.0, True)
         M, built = self.preconditioner(A)
@@ -115,7 +117,7 @@ class AMGCG(_CG):
         self._age += 1
         return self._ml.aspreconditioner(cycle="V"), stale
 
-    def solve(self, A, b, x0):
+    def solve(self, A, b, x0, *, keep: bool = False):
         x, info = super().solve(A, b, x0)
         self._last_iterations = info.iterations
         if info.setup or self._base_iterations is None:
@@ -159,8 +161,8 @@ class CompiledCG:
                           self.max_iterations, self.kind, self._dinv, mats, dinvs, cinv,
                           scratch, marks, w[0], w[1], w[2], w[3])
 
-    def solve(self, A: sp.csr_matrix, b: np.ndarray,
-              x0: np.ndarray) -> tuple[np.ndarray, SolveInfo]:
+    def solve(self, A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray, *,
+              keep: bool = False) -> tuple[np.ndarray, SolveInfo]:
         x = np.array(x0, dtype=np.float64, copy=True)
         it, res, ok = self._run(A, b, x)
         return x, SolveInfo(int(it), float(res), bool(ok))
@@ -188,6 +190,7 @@ class CompiledAMG(CompiledCG):
         self.reuse_steps = reuse_steps
         self.max_coarse = max_coarse
         self.hierarchy: Hierarchy | None = None
+        self._kept = None  # the matrix whose coarse levels are formed (solve's keep)
         self.setups = 0
         self._age = 0
         self._fewest = 0
@@ -231,6 +234,7 @@ class CompiledAMG(CompiledCG):
 
     def _build(self, A) -> None:
         self.hierarchy = None  # free the old one before the set-up's peak
+        self._kept = None
         self.hierarchy = Hierarchy(A, self.max_coarse)
         self.setups += 1
         self._age = 0
@@ -239,10 +243,15 @@ class CompiledAMG(CompiledCG):
 
     def _levels(self, A):
         h = self.hierarchy
-        h.refresh(A)
+        if self._kept is not A or h.mats is None:  # the same matrix: the same levels
+            h.refresh(A)
         return h.mats, h.dinvs, h.cinv, h.scratch, h.marks
 
-    def solve(self, A, b, x0):
+    def solve(self, A, b, x0, *, keep: bool = False):
+        """As the base class; with ``keep`` the coarse levels formed for ``A`` are kept
+        for the next solve with the same matrix (the passes of the gradient-divergence
+        correction), which then skips their Galerkin products; without, they are
+        dropped after the solve."""
         built = self._stale(A)
         if built:
             self._build(A)
@@ -255,7 +264,11 @@ class CompiledAMG(CompiledCG):
             x[:] = x0
             it, res, ok = self._run(A, b, x)
             total += it
-        self.hierarchy.release()
+        if keep:
+            self._kept = A
+        else:
+            self.hierarchy.release()
+            self._kept = None
         self._age += 1
         if it > 0:  # a zero right-hand side says nothing about the hierarchy
             if self._fewest is None or it < self._fewest:

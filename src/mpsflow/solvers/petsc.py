@@ -178,7 +178,7 @@ class PetscCG:
         ksp.solve(b, x)
         return int(ksp.getIterationNumber()), int(ksp.getConvergedReason()) > 0
 
-    def solve(self, A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray):
+    def solve(self, A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray, *, keep: bool = False):
         if not np.any(b):
             return np.zeros_like(b), SolveInfo(0, 0.0, True)
         PETSc = self.PETSc

@@ -47,7 +47,8 @@ def solve_pressure(model: Model, s: State, dt: float) -> SolveInfo:
     s.matrix_row_lengths = np.diff(A.indptr).astype(np.int32)
     correction = model.laplacian_correction
     base = rhs.copy() if correction.active or wall_pressure.active else rhs
-    for k in range(correction.passes if correction.active else 1):
+    passes = correction.passes if correction.active else 1
+    for k in range(passes):
         defect = correction.active and (k > 0 or correction.memory)
         if wall_pressure.active or defect:  # this pass's right-hand side, afresh
             rhs = base.copy()
@@ -66,7 +67,7 @@ def solve_pressure(model: Model, s: State, dt: float) -> SolveInfo:
         rhs[s.row_of[s.dry]] = 0.0
         x0 = p.pressure[s.rows] if s.n_rows < p.n else p.pressure
         with timer(s, "solve"):
-            x, info = s.solver.solve(A, rhs, x0)
+            x, info = s.solver.solve(A, rhs, x0, keep=k < passes - 1)
         if s.n_rows < p.n:
             p.pressure[s.rows] = x
             p.pressure[s.dummies] = 0.0
