@@ -357,3 +357,26 @@ def test_bounding_box_and_outside_box_match_numpy(rng):
         assert count == np.count_nonzero(outside) > 0
         assert first == np.flatnonzero(outside)[0]
         assert stages.outside_box(pos, mask, -np.full(dim, 9.0), np.full(dim, 9.0)) == (0, -1)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_closed_form_correction_matches_numpy(dim, rng):
+    """The stabilized gradient's corrective solve in closed form (2 x 2 eigenvalue, the
+    trigonometric cubic in 3D, the adjugate) against NumPy's eigvalsh and solve, on
+    random symmetric matrices, diagonal ones and a multiple of the identity (repeated
+    eigenvalues), either side of the threshold."""
+    mats = [np.eye(dim), np.diag(rng.random(dim) + 0.2)]
+    for _ in range(200):
+        a = rng.standard_normal((dim, dim))
+        mats.append(a @ a.T + rng.random() * np.eye(dim))
+    for m in mats:
+        g = rng.standard_normal(dim)
+        acc = np.zeros(15)
+        acc[:dim] = g
+        for a in range(dim):
+            for b in range(dim):
+                acc[6 + 3 * a + b] = m[a, b]
+        for threshold in (0.3, 0.9):
+            got = np.array(ops._corrected(tuple(acc), dim, threshold))[:dim]
+            want = np.linalg.solve(m, g) if np.linalg.eigvalsh(m)[0] >= threshold else g
+            assert np.allclose(got, want, rtol=1e-9, atol=1e-12 * np.abs(want).max())

@@ -297,16 +297,48 @@ def stabilized_gradient(pos, phi, offsets, indices, re, n0, period, active_i, so
         data = (phi, source_j, stabilizer_j, coef, re_stabilizer, phi_hat)
         acc = each_within(_stabilized_term, zeros, data, pos, offsets, indices, i, period,
                           re, (source_j, stabilizer_j))
-        m = np.empty((dim, dim))
-        g = np.empty(dim)
-        for a in range(dim):
-            g[a] = acc[a]
-            for b in range(dim):
-                m[a, b] = acc[6 + 3 * a + b]
-        if np.linalg.eigvalsh(m)[0] >= min_eigenvalue:
-            g = np.linalg.solve(m, g)
+        g = _corrected(acc, dim, min_eigenvalue)
         for d in range(dim):
             out[i, d] = g[d] + acc[3 + d]
+
+
+@nb.njit(cache=True, inline="always")
+def _corrected(acc, dim, min_eigenvalue):
+    """``M^-1 g`` where the smallest eigenvalue of the symmetric ``M`` is at least
+    ``min_eigenvalue``, else ``g`` (``g = acc[0:3]``, ``M = acc[6:15]`` row by row; 2D
+    leaves the third row and column zero).  In closed form, no allocation: in 2D the
+    eigenvalue of the 2 x 2 matrix, in 3D the trigonometric solution of the
+    characteristic cubic (Smith 1961), and the solve by the adjugate."""
+    g0, g1, g2 = acc[0], acc[1], acc[2]
+    a, b, c = acc[6], acc[7], acc[8]
+    e, f, k = acc[10], acc[11], acc[14]  # M = [[a, b, c], [b, e, f], [c, f, k]]
+    if dim == 2:
+        half = 0.5 * (a - e)
+        smallest = 0.5 * (a + e) - np.sqrt(half * half + b * b)
+        if smallest < min_eigenvalue:
+            return (g0, g1, g2)
+        det = a * e - b * b
+        return ((e * g0 - b * g1) / det, (a * g1 - b * g0) / det, 0.0)
+    off = b * b + c * c + f * f
+    q = (a + e + k) / 3.0
+    if off == 0.0:
+        smallest = min(a, min(e, k))
+    else:
+        da, de, dk = a - q, e - q, k - q
+        p = np.sqrt((da * da + de * de + dk * dk + 2.0 * off) / 6.0)
+        # det((M - q I)/p)/2, clamped to the cosine's range against round-off
+        r = (da * (de * dk - f * f) - b * (b * dk - f * c) + c * (b * f - de * c)) \
+            / (2.0 * p * p * p)
+        r = min(1.0, max(-1.0, r))
+        smallest = q + 2.0 * p * np.cos(np.arccos(r) / 3.0 + 2.0 * np.pi / 3.0)
+    if smallest < min_eigenvalue:
+        return (g0, g1, g2)
+    c00, c01, c02 = e * k - f * f, c * f - b * k, b * f - c * e
+    c11, c12, c22 = a * k - c * c, b * c - a * f, a * e - b * b
+    det = a * c00 + b * c01 + c * c02
+    return ((c00 * g0 + c01 * g1 + c02 * g2) / det,
+            (c01 * g0 + c11 * g1 + c12 * g2) / det,
+            (c02 * g0 + c12 * g1 + c22 * g2) / det)
 
 
 @nb.njit(cache=True, inline="always")
