@@ -190,7 +190,7 @@ class FilterPart(Part):
         "none", description="velocity filter: none, or bilaplacian (du = -beta d0^4 L L u)"
     )
     strength: float = Field(
-        0.02, gt=0.0, le=0.05, description="bilaplacian: beta, a step (lattice modes stable to 0.12)"
+        0.02, gt=0.0, le=0.05, description="bilaplacian: beta, a step (lattice-stable to 0.12)"
     )
     radius: float = Field(2.1, gt=1.0, le=6.0, description="radius of its Laplacians, in d0")
 
