@@ -52,7 +52,7 @@ from mpsflow.trees import set_dotted  # noqa: E402
 class DirectSolver:
     """A pressure 'solver' that factorises: the exact solution of the discrete system."""
 
-    def solve(self, A, b, x0):
+    def solve(self, A, b, x0, **options):
         from mpsflow.solvers.info import SolveInfo, relative_residual
 
         x = spla.spsolve(A.tocsc(), b)

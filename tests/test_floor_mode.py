@@ -133,7 +133,7 @@ def _row_pressure_curvature(scheme, steps=300):
     from mpsflow.step import step
 
     class Direct:
-        def solve(self, A, b, x0):
+        def solve(self, A, b, x0, **options):
             x = spla.spsolve(A.tocsc(), b)
             return x, SolveInfo(1, relative_residual(A, x, b), True)
 

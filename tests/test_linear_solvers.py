@@ -150,6 +150,31 @@ def test_hierarchy_is_reused_on_moved_particles_and_new_surface():
     assert moved.iterations <= fresh.iterations + 4
 
 
+def test_kept_levels_serve_the_next_solve_with_the_same_matrix(monkeypatch):
+    """``keep=True`` (the passes of the gradient-divergence correction): the next solve
+    with the same matrix skips the Galerkin products and gives the same bits; another
+    matrix, or a solve without ``keep``, forms them anew."""
+    rng = np.random.default_rng(5)
+    A, b, pos = ppe(2, 30, rng)
+    A1, b1, _ = ppe(2, 30, rng, seed_pos=pos, shift=rng.uniform(-0.1, 0.1, pos.shape))
+    plain, kept = CompiledAMG(1e-8, 500), CompiledAMG(1e-8, 500)
+    refreshes = []
+    original = Hierarchy.refresh
+    monkeypatch.setattr(Hierarchy, "refresh",
+                        lambda h, M: refreshes.append(M) or original(h, M))
+    x0 = np.zeros_like(b)
+    first = [plain.solve(A, b, x0)[0], plain.solve(A, 2 * b, x0)[0]]
+    count = len(refreshes)
+    second = [kept.solve(A, b, x0, keep=True)[0], kept.solve(A, 2 * b, x0, keep=True)[0]]
+    assert len(refreshes) - count == 1  # one refresh for the two solves
+    assert all(np.array_equal(p, k) for p, k in zip(first, second))
+    kept.solve(A1, b1, np.zeros_like(b1), keep=True)  # another matrix: refreshed
+    assert refreshes[-1] is A1
+    kept.solve(A1, b1, np.zeros_like(b1))  # kept from the last: no refresh, then dropped
+    assert refreshes[-1] is A1 and len(refreshes) - count == 2
+    assert kept.hierarchy.mats is None
+
+
 def test_hierarchy_is_rebuilt_when_the_size_changes():
     rng = np.random.default_rng(2)
     solver = CompiledAMG(1e-6, 500, reuse_steps=100)

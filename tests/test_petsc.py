@@ -69,10 +69,10 @@ def run_dam_break(method: str, keep: list | None = None):
     infos = []
     solve = sim.state.solver.solve
 
-    def solve_and_keep(A, b, x0):
+    def solve_and_keep(A, b, x0, **options):
         if keep is not None:
             keep[:] = [A.copy(), b.copy(), x0.copy()]
-        x, info = solve(A, b, x0)
+        x, info = solve(A, b, x0, **options)
         infos.append(info)
         return x, info
 

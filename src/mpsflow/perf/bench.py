@@ -224,11 +224,11 @@ def capture_systems(case_name: str, from_time: float, skip: int, count: int):
     start = sim.state.time
     solve = sim.state.solver.solve
 
-    def keep(A, b, x0):
+    def capture(A, b, x0, **options):
         caught.append((A.copy(), b.copy(), x0.copy()))
-        return solve(A, b, x0)
+        return solve(A, b, x0, **options)
 
-    sim.state.solver.solve = keep
+    sim.state.solver.solve = capture
     try:
         for _ in range(count):
             sim.advance(far)
