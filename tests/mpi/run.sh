@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # The distributed engine's checks under MPI, on 2, 3 and 4 ranks (oversubscribed where
 # the machine has fewer cores), each under a time limit so that a hang is a failure:
-# agreement with the serial run in 2D and 3D (also with shifting, the mixed source, SPS
-# and a new cut of the domain at every rebuild), of periodic channels with a moving wall
+# agreement with the serial run in 2D and 3D (also with shifting, the mixed source, SPS,
+# the consistent scheme and a new cut of the domain at every rebuild), of periodic channels with a moving wall
 # (and with mirror walls), repeatability, the command's output, the jet (its files, a
 # resume), exit status 2 on every rank when one finds bad input, the probes and the
 # energy budget against the serial run's files (straight and resumed), the health checks
@@ -24,12 +24,13 @@ timeout "$LIMIT" "${MPIEXEC[@]}" -n 4 python tests/mpi/dam_break_agreement.py \
 timeout "$LIMIT" "${MPIEXEC[@]}" -n 4 python tests/mpi/dam_break_agreement.py \
     --set turbulence=sps --set scheme.gradient.kind=stabilized
 # the parts that read values of their own at neighbours within one call (their halo
-# hook): the consistent scheme with the dynamic stabilization, the extrapolated surface
+# hook): the consistent scheme with the dynamic stabilization and the velocity filter,
+# the extrapolated surface
 timeout "$LIMIT" "${MPIEXEC[@]}" -n 4 python tests/mpi/dam_break_agreement.py \
     --set scheme.gradient.kind=stabilized --set scheme.source.kind=mixed \
     --set scheme.laplacian.correction=gradient-divergence \
     --set scheme.laplacian.correction_passes=3 --set scheme.collision.kind=dynamic \
-    --set scheme.collision.distance=0.95
+    --set scheme.collision.distance=0.95 --set scheme.filter.kind=bilaplacian
 timeout "$LIMIT" "${MPIEXEC[@]}" -n 4 python tests/mpi/dam_break_agreement.py \
     --set scheme.gradient.kind=stabilized --set scheme.source.kind=mixed \
     --set scheme.free_surface.pressure=extrapolated
