@@ -167,7 +167,7 @@ def test_kept_levels_serve_the_next_solve_with_the_same_matrix(monkeypatch):
     count = len(refreshes)
     second = [kept.solve(A, b, x0, keep=True)[0], kept.solve(A, 2 * b, x0, keep=True)[0]]
     assert len(refreshes) - count == 1  # one refresh for the two solves
-    assert all(np.array_equal(p, k) for p, k in zip(first, second))
+    assert all(np.array_equal(p, k) for p, k in zip(first, second, strict=True))
     kept.solve(A1, b1, np.zeros_like(b1), keep=True)  # another matrix: refreshed
     assert refreshes[-1] is A1
     kept.solve(A1, b1, np.zeros_like(b1))  # kept from the last: no refresh, then dropped

@@ -8,19 +8,19 @@
   ``d0^2 L u = -kappa u`` is multiplied by ``1 - beta kappa^2`` a step, so rows sliding
   in turn (``kappa = 3.65`` at ``re = 2.1 d0``) lose 27 % a step at ``beta = 0.02``,
   while a wave of 16 spacings loses ``4.6e-4`` of itself a step and one of ``l`` spacings
-  about ``beta (2 pi/l)^4``; a velocity quadratic in position, whose ``L u`` is constant,
-  is untouched where ``L`` is exact.  Its sum over the fluid is zero (momentum is kept; ``L_f`` is a
-  sum of antisymmetric pair terms) and ``sum u . du <= 0`` in the interior, so it only
-  dissipates.
+  about ``beta (2 pi/l)^4``; a velocity quadratic in position, whose ``L u`` is
+  constant, is untouched where ``L`` is exact.  Its sum over the fluid is zero (momentum
+  is kept; ``L_f`` is a sum of antisymmetric pair terms) and ``sum u . du <= 0`` in the
+  interior, so it only dissipates.
 
 Why it exists: the consistent pressure equation (``scheme.laplacian.correction``) holds
 still water at the adaptive step, but slow modes of one particle row (the second row
 above a floor sliding over the first, 1-3/s) grow from a pressure part that the
 gradient does not see and end a wide tank after about 4 s; a physical viscosity of
-``2e-4 m^2/s`` (200 times water's) stops them, this filter does so without touching the
-resolved flow (docs/model.md, section 6).  The count of a step is in the filter (not a
-rate), as in the density filters of SPH codes: with the adaptive step it acts as a
-viscosity ``beta d0^4 k^4/dt`` on a mode of wavenumber ``k``.
+``2e-4 m^2/s`` (200 times water's) stops them; this filter stops them and leaves the
+flow on scales of many spacings nearly alone (docs/model.md, section 6).  Its strength is
+per step, not a rate, as with the density filters of SPH codes: it acts as a viscosity
+``beta d0^4 k^2/dt`` on a mode of wavenumber ``k``.
 """
 
 from __future__ import annotations
