@@ -318,14 +318,6 @@ def delay_fit(T, Z, T_ref, Z_ref, largest: float = 0.8) -> dict:
     return {"dT": float(best.x), "rms": float(best.fun)}
 
 
-def moving_mean(t: np.ndarray, x: np.ndarray, width: float) -> np.ndarray:
-    """Mean of ``x`` over ``|t' - t| <= width/2`` at each ``t`` (uneven samples allowed)."""
-    c = np.concatenate([[0.0], np.cumsum(x)])
-    lo = np.searchsorted(t, t - width / 2, side="left")
-    hi = np.searchsorted(t, t + width / 2, side="right")
-    return (c[hi] - c[lo]) / (hi - lo)
-
-
 def lobovsky(scheme: dict, d0: float, end_t_star: float = 5.6,
              threads: int | None = None, sets: dict | None = None) -> dict:
     """Sensor 1 of ``dam-break-lobovsky`` at ``d0``: impact time, plateau mean, noise."""
@@ -352,8 +344,7 @@ def lobovsky(scheme: dict, d0: float, end_t_star: float = 5.6,
     out["plateau_ratio"] = out["plateau_mean"] / mean_ref
     sel = (t_star >= lob.MEAN_WINDOW[0]) & (t_star <= lob.MEAN_WINDOW[1])
     if sel.any():
-        smooth = moving_mean(t_star, p_star, 0.1)
-        out["noise_std"] = float(np.std(p_star[sel] - smooth[sel]))
+        out["noise_std"] = lob.post_impact_noise(t_star, p_star)
         out["std"] = float(np.std(p_star[sel]))
     out.update(lobovsky_others(sim, lob, p.density))
     if failed:

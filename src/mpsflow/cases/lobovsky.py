@@ -137,6 +137,30 @@ def window_mean(t_star: np.ndarray, p_star: np.ndarray, window=MEAN_WINDOW) -> f
     return float(np.nan_to_num(p_star[sel]).mean()) if sel.any() else float("nan")
 
 
+def moving_mean(t: np.ndarray, x: np.ndarray, width: float) -> np.ndarray:
+    """Mean of ``x`` over ``|t' - t| <= width/2`` at each ``t`` (uneven samples allowed)."""
+    c = np.concatenate([[0.0], np.cumsum(x)])
+    lo = np.searchsorted(t, t - width / 2, side="left")
+    hi = np.searchsorted(t, t + width / 2, side="right")
+    return (c[hi] - c[lo]) / (hi - lo)
+
+
+NOISE_WIDTH = 0.1  # t sqrt(g/H): the moving mean the post-impact noise is taken about
+
+
+def post_impact_noise(t_star: np.ndarray, p_star: np.ndarray, window=MEAN_WINDOW,
+                      width: float = NOISE_WIDTH) -> float:
+    """The noise of a sensor after the impact: the standard deviation of ``p_star`` about
+    its moving mean over ``width`` (``0.1 t*``), over ``window`` (NaN as 0, dry)."""
+    p_star = np.nan_to_num(np.asarray(p_star, dtype=float))
+    t_star = np.asarray(t_star, dtype=float)
+    sel = (t_star >= window[0]) & (t_star <= window[1])
+    if not sel.any():
+        return float("nan")
+    smooth = moving_mean(t_star, p_star, width)
+    return float(np.std(p_star[sel] - smooth[sel]))
+
+
 def measured(sensor: str = "P1") -> tuple[float, float]:
     """``(rise time, mean over MEAN_WINDOW)`` of a sensor in the data file, normalised."""
     from ..data import load_reference
