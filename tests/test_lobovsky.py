@@ -118,7 +118,7 @@ def test_the_consistent_scheme_is_quieter_after_the_impact():
     differs): noise 0.203 against 0.376, plateau 0.89 against 1.22.  The bounds take the
     spread of those runs, since another machine's round-off makes another of these
     chaotic runs: the noise at most 0.65 of the 1999 scheme's (the issue asks for half of
-    today's 0.376: met in two runs of four), the plateau within 20 % of the measurement
+    today's 0.376: met in one run of four), the plateau within 20 % of the measurement
     (the issue's 10 %: two runs of four) and closer to it than the 1999 scheme's."""
     measured = lob.measured("P1")[1]
     t_new, p_new = sensor_1(0.01, scheme="consistent")
