@@ -21,6 +21,7 @@ from .pairs import (
     each_candidate,
     each_within,
     pair_weight,
+    scalar_sums,
     store,
     two_displacement_sums,
     vector_difference,
@@ -112,20 +113,12 @@ def _scalar_difference(acc, data, pos, period, i, j, r2, w):
     return acc + (data[0][j] - data[0][i]) * w
 
 
-@nb.njit(cache=True, parallel=True)
 def scalar_laplacian(pos, phi, offsets, indices, re, n0, lambda0, period, active_i,
                      source_j, out):
     """Laplacian of a scalar field (eq. 4); ``phi`` and ``out`` are ``(N,)``, inactive
     entries zero."""
-    n, dim = pos.shape
-    coef = 2.0 * dim / (lambda0 * n0)
-    data = (phi,)
-    for i in nb.prange(n):
-        out[i] = 0.0
-        if not active_i[i]:
-            continue
-        out[i] = coef * each_within(_scalar_difference, 0.0, data, pos, offsets, indices, i,
-                                    period, re, source_j)
+    scalar_sums(_scalar_difference, (phi,), 2.0 * pos.shape[1] / (lambda0 * n0), pos,
+                offsets, indices, re, period, active_i, source_j, out)
 
 
 @nb.njit(cache=True, inline="always")
@@ -199,7 +192,6 @@ def _divergence_term(acc, data, pos, period, i, j, r2, w):
     return acc + dot * w / r2
 
 
-@nb.njit(cache=True, parallel=True)
 def vector_divergence(pos, u, offsets, indices, re, n0, period, active_i, source_j, out):
     """Divergence of a vector field at the particles with ``active_i``.
 
@@ -207,15 +199,8 @@ def vector_divergence(pos, u, offsets, indices, re, n0, period, active_i, source
     trace of the gradient of eq. 22); ``u`` is ``(N, dim)`` (m/s), ``out`` ``(N,)``
     (1/s), inactive entries zero.
     """
-    n, dim = pos.shape
-    coef = dim / n0
-    data = (u,)
-    for i in nb.prange(n):
-        out[i] = 0.0
-        if not active_i[i]:
-            continue
-        out[i] = coef * each_within(_divergence_term, 0.0, data, pos, offsets, indices, i,
-                                    period, re, source_j)
+    scalar_sums(_divergence_term, (u,), pos.shape[1] / n0, pos, offsets, indices, re,
+                period, active_i, source_j, out)
 
 
 @nb.njit(cache=True, inline="always")
@@ -351,7 +336,6 @@ def _density_rate_term(acc, data, pos, period, i, j, r2, w):
     return acc - data[1] * dot / (r2 * np.sqrt(r2))
 
 
-@nb.njit(cache=True, parallel=True)
 def number_density_rate(pos, u, offsets, indices, re, period, active_i, source_j, out):
     """The rate of the number density along the velocities ``u`` (Khayyer & Gotoh 2009).
 
@@ -361,14 +345,8 @@ def number_density_rate(pos, u, offsets, indices, re, period, active_i, source_j
     particles moving with ``u``.  Positive where the particles approach.  ``u`` is
     ``(N, dim)`` (m/s), ``out`` ``(N,)`` (1/s), inactive entries zero.
     """
-    n = pos.shape[0]
-    data = (u, re)
-    for i in nb.prange(n):
-        out[i] = 0.0
-        if not active_i[i]:
-            continue
-        out[i] = each_within(_density_rate_term, 0.0, data, pos, offsets, indices, i,
-                             period, re, source_j)
+    scalar_sums(_density_rate_term, (u, re), 1.0, pos, offsets, indices, re, period,
+                active_i, source_j, out)
 
 
 @nb.njit(cache=True, inline="always")
@@ -411,7 +389,6 @@ def _fit_difference(acc, data, pos, period, i, j, r2, w):
     return acc + dot * w
 
 
-@nb.njit(cache=True, parallel=True)
 def linear_fit_laplacian(pos, grad, offsets, indices, re, n0, lambda0, period, active_i,
                          source_j, out):
     """The Laplacian (eq. 4) of each particle's local linear fit ``phi_i + g_i . r_ij``.
@@ -422,12 +399,5 @@ def linear_fit_laplacian(pos, grad, offsets, indices, re, n0, lambda0, period, a
     equal for every linear ``phi`` on any cloud.  ``grad`` is ``(N, dim)``, ``out``
     ``(N,)``, inactive entries zero.
     """
-    n, dim = pos.shape
-    coef = 2.0 * dim / (lambda0 * n0)
-    data = (grad,)
-    for i in nb.prange(n):
-        out[i] = 0.0
-        if not active_i[i]:
-            continue
-        out[i] = coef * each_within(_fit_difference, 0.0, data, pos, offsets, indices, i,
-                                    period, re, source_j)
+    scalar_sums(_fit_difference, (grad,), 2.0 * pos.shape[1] / (lambda0 * n0), pos,
+                offsets, indices, re, period, active_i, source_j, out)

@@ -146,6 +146,21 @@ def each_within(term, acc, data, pos, offsets, indices, i, period, re, source_j)
     return acc
 
 
+@nb.njit(cache=True, parallel=True)
+def scalar_sums(term, data, coef, pos, offsets, indices, re, period, active_i, source_j,
+                out):
+    """``out_i = coef * sum_j term`` (:func:`each_within` from 0) at the particles with
+    ``active_i``, zero elsewhere: the one loop of the operators with a scalar per
+    particle (the scalar Laplacian, the divergence, the rate of the number density, the
+    linear fit's Laplacian).  ``out`` is ``(N,)``."""
+    for i in nb.prange(pos.shape[0]):
+        out[i] = 0.0
+        if not active_i[i]:
+            continue
+        out[i] = coef * each_within(term, 0.0, data, pos, offsets, indices, i, period, re,
+                                    source_j)
+
+
 @nb.njit(cache=True, inline="always")
 def each_candidate(term, acc, data, pos, offsets, indices, i, period, source_j):
     """``acc`` after ``term`` over every neighbour ``j`` of ``i`` with ``source_j``,
