@@ -153,6 +153,7 @@ def still_tank(scheme: dict, case_name: str, d0: float, end_time: float,
     module doc.  The run is given up (``"failed"``) once a fluid particle is faster than
     ``give_up sqrt(g H)`` (a diverging tank slows to a crawl before the health checks
     stop it).  ``dim = 3``: the ``hydrostatic`` tank in 3D (its ``geometry.length`` deep)."""
+    from mpsflow.analysis.still_water import FILLED_DAM_BREAK, band_deviations
     from mpsflow.cases import get_case
     from mpsflow.particles import FLUID
     from mpsflow.simulation import Simulation
@@ -160,14 +161,15 @@ def still_tank(scheme: dict, case_name: str, d0: float, end_time: float,
     case = get_case(case_name)
     extra = {}
     if case_name == "dam-break":
-        extra["geometry"] = {"column_width": 0.584, "column_height": 0.146}
+        extra["geometry"] = dict(FILLED_DAM_BREAK)
     if dim == 3:
         extra.update(dim=3, gravity=[0.0, 0.0, -G])
     p = case_parameters(case, sets, particle_distance=d0, end_time=end_time,
                         output_interval=end_time, dt_max=dt_max, threads=threads,
                         scheme=scheme, **extra)
     if case_name == "dam-break":
-        width, depth, top = 0.584, 0.146, p.geometry.tank_height
+        width, depth = p.geometry.column_width, p.geometry.column_height
+        top = p.geometry.tank_height
     else:
         width, depth = p.geometry.width, p.geometry.depth
         top = depth + 3 * d0
@@ -198,10 +200,7 @@ def still_tank(scheme: dict, case_name: str, d0: float, end_time: float,
         acc["p"] = acc["p"] + pr
         acc["y"] = acc["y"] + pos[:, -1]
         acc["samples"] += 1
-        band = np.clip(np.floor(pos[:, -1] / d0).astype(int) + 1, 0, nbins - 1)
-        count = np.bincount(band, minlength=nbins)
-        mean = np.bincount(band, weights=pr, minlength=nbins) / np.maximum(count, 1)
-        acc["sq"] += float(((pr - mean[band]) ** 2).sum())
+        acc["sq"] += band_deviations(pr, pos[:, -1], d0, nbins)
         acc["count"] += pr.size
 
     sim.callbacks.append(record)

@@ -14,6 +14,17 @@ G = 9.81  # the case's gravity (m/s^2)
 FILLED_DAM_BREAK = {"column_width": 0.584, "column_height": 0.146}
 
 
+def band_deviations(pressure: np.ndarray, height: np.ndarray, d0: float,
+                    bands: int) -> float:
+    """The sum of the squared deviations of ``pressure`` from the mean of each ``d0``
+    band of ``height`` (band ``floor(y/d0) + 1``, clipped to ``0 .. bands - 1``): one
+    sample of the pressure scatter of a still tank."""
+    band = np.clip(np.floor(height / d0).astype(int) + 1, 0, bands - 1)
+    count = np.bincount(band, minlength=bands)
+    mean = np.bincount(band, weights=pressure, minlength=bands) / np.maximum(count, 1)
+    return float(((pressure - mean[band]) ** 2).sum())
+
+
 def run_tank(end_time: float = 1.0, mean_from: float = 0.5, case: str = "hydrostatic",
              **overrides) -> dict:
     """Run the tank to ``end_time`` (no field output) with case ``overrides``; ``case``
@@ -64,10 +75,7 @@ def run_tank(end_time: float = 1.0, mean_from: float = 0.5, case: str = "hydrost
             acc["p"] = acc["p"] + pressure
             acc["y"] = acc["y"] + pos[:, -1]
             acc["samples"] += 1
-            band = np.clip(np.floor(pos[:, -1] / d0).astype(int) + 1, 0, bands - 1)
-            count = np.bincount(band, minlength=bands)
-            mean = np.bincount(band, weights=pressure, minlength=bands) / np.maximum(count, 1)
-            acc["sq"] += float(((pressure - mean[band]) ** 2).sum())
+            acc["sq"] += band_deviations(pressure, pos[:, -1], d0, bands)
             acc["count"] += pressure.size
 
     sim.callbacks.append(record)
