@@ -153,7 +153,7 @@ def still_tank(scheme: dict, case_name: str, d0: float, end_time: float,
     module doc.  The run is given up (``"failed"``) once a fluid particle is faster than
     ``give_up sqrt(g H)`` (a diverging tank slows to a crawl before the health checks
     stop it).  ``dim = 3``: the ``hydrostatic`` tank in 3D (its ``geometry.length`` deep)."""
-    from mpsflow.analysis.still_water import FILLED_DAM_BREAK, band_deviations
+    from mpsflow.analysis.still_water import FILLED_DAM_BREAK, band_deviations, tank_extent
     from mpsflow.cases import get_case
     from mpsflow.particles import FLUID
     from mpsflow.simulation import Simulation
@@ -167,12 +167,7 @@ def still_tank(scheme: dict, case_name: str, d0: float, end_time: float,
     p = case_parameters(case, sets, particle_distance=d0, end_time=end_time,
                         output_interval=end_time, dt_max=dt_max, threads=threads,
                         scheme=scheme, **extra)
-    if case_name == "dam-break":
-        width, depth = p.geometry.column_width, p.geometry.column_height
-        top = p.geometry.tank_height
-    else:
-        width, depth = p.geometry.width, p.geometry.depth
-        top = depth + 3 * d0
+    width, depth, top = tank_extent(case_name, p)
     setup = case.build(p)
     fluid = setup.particles.kind == FLUID
     sim = Simulation(p, setup)

@@ -14,6 +14,16 @@ G = 9.81  # the case's gravity (m/s^2)
 FILLED_DAM_BREAK = {"column_width": 0.584, "column_height": 0.146}
 
 
+def tank_extent(case: str, p) -> tuple[float, float, float]:
+    """``(width, depth, top)`` of the water at rest in ``case`` built from ``p`` (m): the
+    ``hydrostatic`` tank with its top 3 d0 above the water, or the ``dam-break`` tank
+    filled (:data:`FILLED_DAM_BREAK`) up to its walls' height."""
+    g = p.geometry
+    if case == "dam-break":
+        return g.column_width, g.column_height, g.tank_height
+    return g.width, g.depth, g.depth + 3 * p.particle_distance
+
+
 def band_deviations(pressure: np.ndarray, height: np.ndarray, d0: float,
                     bands: int) -> float:
     """The sum of the squared deviations of ``pressure`` from the mean of each ``d0``
@@ -52,12 +62,7 @@ def run_tank(end_time: float = 1.0, mean_from: float = 0.5, case: str = "hydrost
     fluid = setup.particles.kind == FLUID
     sim = Simulation(p, setup)
     d0 = p.particle_distance
-    if case == "dam-break":
-        width, depth = p.geometry.column_width, p.geometry.column_height
-        top = p.geometry.tank_height
-    else:
-        width, depth = p.geometry.width, p.geometry.depth
-        top = depth + 3 * d0
+    width, depth, top = tank_extent(case, p)
     rho_g_h = p.density * G * depth
     bands = int(np.ceil(top / d0)) + 2
     t, speed = [], []
