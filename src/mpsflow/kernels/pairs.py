@@ -37,6 +37,17 @@ Two loops, for two kinds of kernels:
 ``source_j[j]``), an integer array (the ``j`` with ``source_j[j] >= 0``, such as a row
 number that is -1 for particles without one) or a pair of boolean arrays (the ``j`` in
 either).  numba picks the test when it compiles the kernel, so ``None`` costs nothing.
+
+``period`` is the same kind of choice.  Without periodic directions both loops hand the
+term ``period = None``, and :func:`component` and :func:`distance_sq` compile to plain
+differences; with them, to the minimum image.  The loop is compiled once for each and
+picked per particle.  A term takes its displacements from these two and reads
+``period`` nowhere else.
+
+``takes``, ``component`` and ``distance_sq`` are overloads that numba compiles as small
+functions of their own, which the compiler then inlines; inlined into numba's IR
+instead (``inline="always"``), twice in one loop, they tripped numba's own check of
+its IR (a ``NumbaIRAssumptionWarning``).
 """
 
 from __future__ import annotations
@@ -71,40 +82,68 @@ def pair_weight(r2, re, re2):
     return w if q <= re2 else 0.0
 
 
-@nb.njit(cache=True, inline="always")
 def component(pos, i, j, d, period):
     """Component ``d`` of ``r_j - r_i`` with the minimum image in a periodic direction
-    (``period[d] > 0``, the period's length)."""
-    dx = pos[j, d] - pos[i, d]
-    if period[d] > 0.0:
-        dx -= period[d] * np.round(dx / period[d])
-    return dx
+    (``period[d] > 0``, the period's length); ``period`` is ``None`` inside the loops
+    below for a domain without periodic directions (see :func:`each_within`)."""
+    raise NotImplementedError  # compiled only, through the overload below
+
+
+@overload(component)
+def _component(pos, i, j, d, period):
+    if isinstance(period, types.NoneType):
+        return lambda pos, i, j, d, period: pos[j, d] - pos[i, d]
+
+    def minimum_image(pos, i, j, d, period):
+        dx = pos[j, d] - pos[i, d]
+        if period[d] > 0.0:
+            return dx - period[d] * np.round(dx / period[d])
+        return dx
+    return minimum_image
+
+
+def distance_sq(pos, i, j, period):
+    """``|r_j - r_i|^2`` with the minimum image (``period`` as in :func:`component`).
+
+    Without periodic directions, 2D and 3D have the components written out and no loop
+    over the dimensions.  The sum is formed in the same order either way (from ``+0.0``,
+    which adding a square leaves as it is), so the results are the same to the bit."""
+    raise NotImplementedError  # compiled only, through the overload below
+
+
+@overload(distance_sq)
+def _distance_sq(pos, i, j, period):
+    if isinstance(period, types.NoneType):
+        def plain(pos, i, j, period):
+            dim = pos.shape[1]
+            dx = pos[j, 0] - pos[i, 0]
+            if dim == 1:
+                return dx * dx
+            dy = pos[j, 1] - pos[i, 1]
+            if dim == 2:
+                return dx * dx + dy * dy
+            dz = pos[j, 2] - pos[i, 2]
+            return dx * dx + dy * dy + dz * dz
+        return plain
+
+    def minimum_image(pos, i, j, period):
+        if not periodic(period):
+            return distance_sq(pos, i, j, None)
+        r2 = 0.0
+        for d in range(pos.shape[1]):
+            dx = component(pos, i, j, d, period)
+            r2 += dx * dx
+        return r2
+    return minimum_image
 
 
 @nb.njit(cache=True, inline="always")
-def distance_sq(pos, i, j, period):
-    """``|r_j - r_i|^2`` with the minimum image.
-
-    Without periodic directions, 2D and 3D take a branch of their own with the
-    components written out: the test is the same for every pair of a kernel's loop, so
-    the compiler moves it out of the loop, and the loop over the dimensions is gone
-    (docs/performance-history.md).  The sum is formed in the same order, so the results are the
-    same to the bit."""
-    dim = pos.shape[1]
-    if dim == 2 and period[0] == 0.0 and period[1] == 0.0:
-        dx = pos[j, 0] - pos[i, 0]
-        dy = pos[j, 1] - pos[i, 1]
-        return dx * dx + dy * dy
-    if dim == 3 and period[0] == 0.0 and period[1] == 0.0 and period[2] == 0.0:
-        dx = pos[j, 0] - pos[i, 0]
-        dy = pos[j, 1] - pos[i, 1]
-        dz = pos[j, 2] - pos[i, 2]
-        return dx * dx + dy * dy + dz * dz
-    r2 = 0.0
-    for d in range(dim):
-        dx = component(pos, i, j, d, period)
-        r2 += dx * dx
-    return r2
+def periodic(period):
+    """Whether any direction of ``period`` is periodic."""
+    for d in range(period.shape[0]):
+        if period[d] > 0.0:
+            return True
+    return False
 
 
 @nb.njit(cache=True, inline="always")
@@ -119,7 +158,7 @@ def takes(source_j, j):
     raise NotImplementedError  # compiled only, through the overload below
 
 
-@overload(takes, inline="always")
+@overload(takes)
 def _takes(source_j, j):
     if isinstance(source_j, types.NoneType):
         return lambda source_j, j: True
@@ -133,7 +172,21 @@ def _takes(source_j, j):
 @nb.njit(cache=True, inline="always")
 def each_within(term, acc, data, pos, offsets, indices, i, period, re, source_j):
     """``acc`` after ``term`` over the neighbours ``j`` of ``i`` with ``source_j`` and
-    ``0 < |r_ij|^2 <= re^2``, in the order of the list; ``w = re/|r_ij| - 1``."""
+    ``0 < |r_ij|^2 <= re^2``, in the order of the list; ``w = re/|r_ij| - 1``.
+
+    Without periodic directions the term gets ``period = None``: the loop is compiled
+    a second time with plain differences in :func:`component` and
+    :func:`distance_sq`, chosen once per particle.  The minimum image's branch and its
+    loop over the dimensions in every pair made the whole loop several times slower
+    (the divergence: 10 ms against 2.5 ms at 20k particles), with the same bits."""
+    if periodic(period):
+        return _each_within(term, acc, data, pos, offsets, indices, i, period, re,
+                            source_j)
+    return _each_within(term, acc, data, pos, offsets, indices, i, None, re, source_j)
+
+
+@nb.njit(cache=True, inline="always")
+def _each_within(term, acc, data, pos, offsets, indices, i, period, re, source_j):
     re2 = re * re
     for k in range(U(offsets[i]), U(offsets[i + 1])):
         j = indices[k]
@@ -165,7 +218,16 @@ def scalar_sums(term, data, coef, pos, offsets, indices, re, period, active_i, s
 def each_candidate(term, acc, data, pos, offsets, indices, i, period, source_j):
     """``acc`` after ``term`` over every neighbour ``j`` of ``i`` with ``source_j``,
     inside the radius or not, in the order of the list; the term is called with
-    ``w = 0`` and takes its weight from :func:`pair_weight` (``r2`` may be 0)."""
+    ``w = 0`` and takes its weight from :func:`pair_weight` (``r2`` may be 0).
+    ``period`` is ``None`` for the term without periodic directions, as in
+    :func:`each_within`."""
+    if periodic(period):
+        return _each_candidate(term, acc, data, pos, offsets, indices, i, period, source_j)
+    return _each_candidate(term, acc, data, pos, offsets, indices, i, None, source_j)
+
+
+@nb.njit(cache=True, inline="always")
+def _each_candidate(term, acc, data, pos, offsets, indices, i, period, source_j):
     for k in range(U(offsets[i]), U(offsets[i + 1])):
         j = indices[k]
         if not takes(source_j, j):
