@@ -380,3 +380,36 @@ def test_closed_form_correction_matches_numpy(dim, rng):
             got = np.array(ops._corrected(tuple(acc), dim, threshold))[:dim]
             want = np.linalg.solve(m, g) if np.linalg.eigvalsh(m)[0] >= threshold else g
             assert np.allclose(got, want, rtol=1e-9, atol=1e-12 * np.abs(want).max())
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_the_loops_without_and_with_the_minimum_image_give_the_same_bits(dim, rng):
+    """The pair loops run a copy compiled without the minimum image where no direction
+    is periodic (``pairs.each_within``).  A period longer than twice the cloud changes
+    no displacement (its rounding is 0, and ``dx - L * 0`` is ``dx``), so the loop with
+    the minimum image must give the other's sums bit for bit: the divergence, the
+    Laplacian, the stabilized gradient and the number density (``each_candidate``)."""
+    n = 300
+    pos, box, _ = random_cloud(rng, n, dim, False)
+    re, n0, lam = 1.1, 4.2, 0.6
+    plain = np.zeros(dim)
+    far = np.zeros(dim)
+    far[0] = 4.0 * float(np.ptp(pos[:, 0])) + 10.0 * re
+    offsets, indices = build_pairs(pos, re, plain, np.zeros(dim))
+    phi = rng.standard_normal(n)
+    u = rng.standard_normal((n, dim))
+    every = np.ones(n, dtype=bool)
+    results = []
+    for period in (plain, far):
+        div, lap, dens = np.empty(n), np.empty(n), np.empty(n)
+        grad = np.empty((n, dim))
+        ops.vector_divergence(pos, u, offsets, indices, re, n0, period, every, every, div)
+        ops.scalar_laplacian(pos, phi, offsets, indices, re, n0, lam, period, every, every,
+                             lap)
+        ops.stabilized_gradient(pos, phi, offsets, indices, re, n0, period, every, every,
+                                every, every, 0.5, 0.3, grad)
+        ops.number_density(pos, offsets, indices, re, period, dens)
+        results.append((div, lap, grad, dens))
+    for a, b in zip(*results, strict=True):
+        assert np.array_equal(a, b)
+    assert np.count_nonzero(results[0][0]) > n // 2  # sums that are not trivially zero
