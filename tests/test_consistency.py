@@ -60,3 +60,32 @@ def test_the_fixed_point_is_the_undistorted_lattice_at_a_large_step():
     assert np.abs(strain).max() < 1e-3
     plain, _ = settled_channel("none", dt)
     assert np.abs(plain).max() > 1e-2  # rows next to the floor and the surface
+
+
+def test_the_defect_reads_the_surface_at_its_dirichlet_values():
+    # with the surface pressure extrapolated (p = 0 on the surface d0/2 beyond the surface
+    # particles), the defect of the last pressure must see the surface particles at the
+    # values the solve gives them, not at 0: read at 0 they put a step of rho g d0/2 into
+    # the rows below, and the consistent scheme with the extrapolated surface ran away in
+    # the still tank at 1.4 s (10 s now, docs/model.md section 6)
+    case = get_case("hydrostatic")
+    p = case.parameters(scheme={"name": "consistent"})
+    assert p.scheme.free_surface.pressure == "extrapolated"
+    parts = build(p, case.build(p))
+    model, s = parts.model, parts.state
+    step(model, s, 1e-3)
+    part = s.particles
+    surface = part.free_surface.copy()
+    assert surface.sum() >= 20  # the top row
+    part.pressure[:] = model.density * 9.81 * (0.2 - part.pos[:, 1])
+    known = np.where(surface, part.pressure, 0.0)
+    correction = model.laplacian_correction
+    rows = s.fluid & ~surface
+    reference = correction.defect(model, s, surface, known)
+    part.pressure[surface] = 123.0  # a stale value: the known one must be read instead
+    assert np.array_equal(correction.defect(model, s, surface, known), reference)
+    at_zero = correction.defect(model, s, surface)
+    below = rows & (part.pos[:, 1] > 0.2 - 3.5 * p.particle_distance)
+    assert np.abs(at_zero[below] - reference[below]).max() > 1.0  # what the values fix
+    deep = rows & (part.pos[:, 1] < 0.2 - 5.5 * p.particle_distance)  # beyond their reach
+    assert np.array_equal(at_zero[deep], reference[deep])

@@ -20,9 +20,10 @@ def observed_order(d0s, errors) -> float:
 
 def test_hydrostatic_pressure_error_is_first_order():
     # the hydrostatic case's scheme ("consistent", adaptive step), 1 s, d0 = 2, 1, 0.5 cm:
-    # relative L2 of the time-mean pressure against rho g (H - y); measured 8.38, 4.18,
-    # 2.08 %, order 1.005 (the half-cell offset of the Dirichlet surface, d0/2 of H; the
-    # former remedy at dt <= 1 ms: 8.76, 4.35, 2.10 %, order 1.03)
+    # relative L2 of the time-mean pressure against rho g (H - y); measured 2026-12-20:
+    # 0.441, 0.201, 0.096 %, order 1.10 (the surface pressure's extrapolation is of first
+    # order; with p = 0 at the surface particles 8.38, 4.18, 2.08 %, order 1.005, the
+    # half-cell offset of the Dirichlet surface)
     d0s = [0.02, 0.01, 0.005]
     errors = [run_tank(end_time=1.0, particle_distance=d0)["l2"] for d0 in d0s]
     assert errors[0] > errors[1] > errors[2]

@@ -3,7 +3,9 @@
 Acceptance (from the issue): a tank of at least 20 x 20 fluid particles, 1 s or more of
 physical time; the time-mean pressure profile within 5 % (relative L2) of
 ``rho g (H - y)``; no particle leaves the tank; the maximum fluid speed stays below
-``0.02 sqrt(g H)`` (0.028 m/s for H = 0.2 m).
+``0.02 sqrt(g H)`` (0.028 m/s for H = 0.2 m).  The issue "One modern MPS scheme" tightened
+the pressure to 1 % and asked for 10 s, a wide tank and a 3D one: the tests below assert
+those targets with the case's scheme.
 """
 
 import math
@@ -24,8 +26,9 @@ def ten_seconds():
 
 def assert_still(r, name: str):
     """The issue's still-water targets: after 0.5 s the largest fluid speed below
-    ``0.005 sqrt(g H)``, the pressure scatter at most 2 % of ``rho g H``, no particle out
-    of the tank."""
+    ``0.005 sqrt(g H)``, the time-mean pressure within 1 % (relative L2) of
+    ``rho g (H - y)``, the pressure scatter at most 2 % of ``rho g H``, no particle out of
+    the tank."""
     after = float(r["speed"][r["t"] >= 0.5].max())
     limit = 0.005 * math.sqrt(G * r["depth"])
     print(f"\n{name}: max speed after 0.5 s {after:.5f} m/s (limit {limit:.5f}), "
@@ -33,13 +36,15 @@ def assert_still(r, name: str):
           f"{r['steps']} steps")
     assert r["outside"] == 0
     assert after < limit
+    assert r["l2"] < 0.01
     assert r["scatter"] <= 0.02
 
 
 @pytest.mark.validation
 def test_hydrostatic_tank_stays_still_for_ten_seconds_at_the_adaptive_step(ten_seconds):
-    # measured 2026-12-20 with one thread: 0.0003 sqrt(g H), scatter 0.013 % (without the
-    # velocity filter 0.0048 sqrt(g H); docs/model.md section 6)
+    # measured 2026-12-20 with one thread: 0.0003 sqrt(g H), pressure L2 0.25 % (4.1 %
+    # with p = 0 at the surface particles), scatter 0.014 % (without the velocity filter
+    # 0.0048 sqrt(g H); docs/model.md section 6)
     assert_still(ten_seconds, "hydrostatic 20x20, 10 s, adaptive step")
 
 
@@ -48,7 +53,7 @@ def test_wide_tank_from_the_dam_break_stays_still_for_ten_seconds():
     # the issue's second still tank: the dam-break tank with the column filling it (80 x 20
     # at d0 = L/20 = 7.3 mm), scheme "consistent" (the library default is still the 1999
     # scheme, which loses this tank within 0.3 s), adaptive step, 10 s; measured
-    # 2026-12-20 with one thread: 0.0003 sqrt(g H), scatter 0.01 %, L2 4.1 % (without the
+    # 2026-12-20 with one thread: 0.0002 sqrt(g H), scatter 0.009 %, L2 0.25 % (without the
     # velocity filter the tank was lost at 4.1 s)
     r = run_tank(end_time=10.0, case="dam-break", particle_distance=0.146 / 20,
                  scheme="consistent", threads=1)
@@ -59,35 +64,26 @@ def test_wide_tank_from_the_dam_break_stays_still_for_ten_seconds():
 @pytest.mark.validation
 def test_hydrostatic_tank_stays_still_in_3d():
     # the issue's 3D tank: the hydrostatic case in 3D, 20 x 10 x 20 fluid at d0 = 1 cm,
-    # 2 s, adaptive step; measured 2026-12-20 with one thread: 0.0006 sqrt(g H), scatter
-    # 0.04 %
+    # 2 s, adaptive step; measured 2026-12-20 with one thread: 0.0014 sqrt(g H), L2
+    # 0.21 %, scatter 0.04 %
     r = run_tank(end_time=2.0, dim=3, gravity=[0.0, 0.0, -G], threads=1)
     assert r["fluid"] == 4000
     assert_still(r, "hydrostatic 20x10x20, 2 s, adaptive step")
 
 
-@pytest.mark.validation
-@pytest.mark.xfail(strict=True, reason="the Dirichlet condition sits at the surface "
-                   "particles, d0/2 below the surface they stand for: the pressure is that "
-                   "of a fluid d0/2 shallower, 4.1 % (relative L2) off rho g (H - y); the "
-                   "extrapolated surface pressure that removes it does not survive the "
-                   "adaptive step (docs/model.md section 6)")
-def test_hydrostatic_pressure_within_one_percent(ten_seconds):
-    # the issue's target: the time-mean pressure within 1 % (relative L2) of rho g (H - y)
-    assert ten_seconds["l2"] < 0.01
-
-
 def test_hydrostatic_tank_stays_still():
     # 20 x 20 fluid particles (d0 = 1 cm, H = W = 0.2 m), 1 s, case defaults (the
     # scheme "consistent" at the adaptive step); time mean over 0.5-1 s of each
-    # particle's pressure against rho g (H - y) at its mean height
+    # particle's pressure against rho g (H - y) at its mean height: the issue's 1 %;
+    # measured 2026-12-20: 0.20 % (4.2 % with p = 0 at the surface particles, which sit
+    # d0/2 below the surface they stand for)
     r = run_tank(end_time=1.0)
     print(f"\nhydrostatic 20x20, 1 s: pressure L2 error {100 * r['l2']:.2f} %, max speed "
           f"{r['vmax']:.4f} m/s at t = {r['vmax_t']:.3f} s (limit {r['limit']:.4f}), "
           f"{r['steps']} steps")
     assert r["fluid"] >= 400
     assert r["outside"] == 0
-    assert r["l2"] < 0.05
+    assert r["l2"] < 0.01
     assert r["vmax"] < r["limit"]
 
 

@@ -67,14 +67,14 @@ class GradientDivergenceCorrection:
     halo: Callable[[np.ndarray], None] | None = field(default=None, compare=False,
                                                       repr=False)
 
-    def defect(self, model, s, dirichlet) -> np.ndarray:
+    def defect(self, model, s, dirichlet, known=None) -> np.ndarray:
         """``-(1/rho) (L p - D G p)`` per particle for the last step's pressure ``p`` (zero
         at ``dirichlet`` particles), evaluated at the present positions: ``G`` the
         correction stage's gradient at fluid particles (zero at walls, which do not move),
         ``D`` and ``L`` over the pressure carriers."""
         p = s.particles
         nl = s.neighbors
-        pressure = np.where(dirichlet, 0.0, p.pressure)
+        pressure = np.where(dirichlet, 0.0 if known is None else known, p.pressure)
         if self.halo is not None:  # a solve leaves the halo's rows as they were
             self.halo(pressure)
         carriers = s.pressure_carrier
@@ -114,10 +114,10 @@ class GradientDivergenceCorrection:
             lap += self.fit * (lap_fit - lap)
         return -(lap - dg) / model.density
 
-    def add_defect(self, model, s, dirichlet, rhs) -> None:
+    def add_defect(self, model, s, dirichlet, rhs, known=None) -> None:
         """Add the defect to the right-hand side ``rhs`` (one entry per matrix row) of the
-        rows that are not Dirichlet."""
-        extra = self.defect(model, s, dirichlet)
+        rows that are not Dirichlet; ``known`` the Dirichlet values (zero if ``None``)."""
+        extra = self.defect(model, s, dirichlet, known)
         if self.weight != 1.0:
             extra *= self.weight
         rows = s.rows

@@ -59,7 +59,7 @@ def solve_pressure(model: Model, s: State, dt: float) -> SolveInfo:
         if defect:
             # physics/consistency.py: the defect of the latest pressure
             with per_particle():
-                correction.add_defect(model, s, p.free_surface, rhs)
+                correction.add_defect(model, s, p.free_surface, rhs, known)
         if wall_pressure.active:
             with per_particle():
                 _impose(model, s, rhs, set_walls, dirichlet,
