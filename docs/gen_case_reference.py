@@ -119,8 +119,8 @@ SCHEME_NOTES = {
                   "(1996): the library default",
     "stabilized-mixed": "the still-water remedy of model.md section 5",
     "consistent": "the still-water scheme of model.md section 6 (the consistent equation "
-                  "with the dynamic stabilization and the velocity filter), the "
-                  "`hydrostatic` case's scheme",
+                  "with the dynamic stabilization, the velocity filter and p = 0 on the "
+                  "surface), the `hydrostatic` case's scheme",
 }
 
 

@@ -24,13 +24,14 @@ timeout "$LIMIT" "${MPIEXEC[@]}" -n 4 python tests/mpi/dam_break_agreement.py \
 timeout "$LIMIT" "${MPIEXEC[@]}" -n 4 python tests/mpi/dam_break_agreement.py \
     --set turbulence=sps --set scheme.gradient.kind=stabilized
 # the parts that read values of their own at neighbours within one call (their halo
-# hook): the consistent scheme with the dynamic stabilization and the velocity filter,
-# the extrapolated surface
+# hook): the consistent scheme with the dynamic stabilization, the velocity filter and
+# the extrapolated surface (whose values its defect reads), the extrapolated surface
 timeout "$LIMIT" "${MPIEXEC[@]}" -n 4 python tests/mpi/dam_break_agreement.py \
     --set scheme.gradient.kind=stabilized --set scheme.source.kind=mixed \
     --set scheme.laplacian.correction=gradient-divergence \
     --set scheme.laplacian.correction_passes=3 --set scheme.collision.kind=dynamic \
-    --set scheme.collision.distance=0.95 --set scheme.filter.kind=bilaplacian
+    --set scheme.collision.distance=0.95 --set scheme.filter.kind=bilaplacian \
+    --set scheme.free_surface.pressure=extrapolated
 timeout "$LIMIT" "${MPIEXEC[@]}" -n 4 python tests/mpi/dam_break_agreement.py \
     --set scheme.gradient.kind=stabilized --set scheme.source.kind=mixed \
     --set scheme.free_surface.pressure=extrapolated
