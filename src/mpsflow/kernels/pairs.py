@@ -178,7 +178,7 @@ def each_within(term, acc, data, pos, offsets, indices, i, period, re, source_j)
     a second time with plain differences in :func:`component` and
     :func:`distance_sq`, chosen once per particle.  The minimum image's branch and its
     loop over the dimensions in every pair made the whole loop several times slower
-    (the divergence: 10 ms against 2.5 ms at 20k particles), with the same bits."""
+    (the divergence: 10 ms against 4 ms at 20k particles), with the same bits."""
     if periodic(period):
         return _each_within(term, acc, data, pos, offsets, indices, i, period, re,
                             source_j)

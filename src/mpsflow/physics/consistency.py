@@ -68,8 +68,9 @@ class GradientDivergenceCorrection:
                                                       repr=False)
 
     def defect(self, model, s, dirichlet, known=None) -> np.ndarray:
-        """``-(1/rho) (L p - D G p)`` per particle for the last step's pressure ``p`` (zero
-        at ``dirichlet`` particles), evaluated at the present positions: ``G`` the
+        """``-(1/rho) (L p - D G p)`` per particle for the last step's pressure ``p`` (at
+        the ``dirichlet`` particles their values ``known``, the ones the solve gives
+        them; zero where ``known`` is ``None``), evaluated at the present positions: ``G`` the
         correction stage's gradient at fluid particles (zero at walls, which do not move),
         ``D`` and ``L`` over the pressure carriers."""
         p = s.particles
