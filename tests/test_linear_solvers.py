@@ -404,3 +404,37 @@ def test_aggregates_are_pyamgs(systems, dim):
         agg, count = aggregates(A, theta)
         # (no aggregate at all: PyAMG returns one empty column, here none)
         assert count == (op.shape[1] if op.nnz else 0) and np.array_equal(agg, expected)
+
+
+@pytest.mark.parametrize("method", SOLVERS)
+def test_a_solve_stops_at_its_own_tolerance(systems, method):
+    """``solve(..., tolerance=t)`` (the gradient-divergence correction's passes before its
+    last, ``scheme.laplacian.correction_tolerance``) stops that solve at the relative
+    residual ``t`` instead of the strategy's, in fewer iterations; the next solve has
+    the strategy's own again."""
+    A, b, _ = systems[2]
+    solver = make_linear_solver(method, 1e-8, 5000, 20)
+    x0 = np.zeros_like(b)
+    loose = solver.solve(A, b, x0, tolerance=1e-2)[1]
+    full = solver.solve(A, b, x0)[1]
+    assert loose.converged and loose.residual <= 1e-2 * 1.0001
+    assert 0 < loose.iterations < full.iterations
+    assert full.converged and full.residual <= 1e-8 * 1.0001
+
+
+def test_a_looser_solve_does_not_age_the_hierarchy():
+    """The multigrid set-up is rebuilt once the iterations above the fewest seen add up
+    (``CompiledAMG.rebuild_iterations``); a solve to a looser tolerance, which takes
+    far fewer, must not set the fewest, or every full solve after it would count as
+    lost and the set-up be rebuilt every few steps."""
+    rng = np.random.default_rng(3)
+    A, b, _ = ppe(2, 30, rng)
+    solver = CompiledAMG(1e-8, 500, reuse_steps=100)
+    x0 = np.zeros_like(b)
+    solver.solve(A, b, x0)
+    fewest, lost = solver._fewest, solver._lost
+    for _ in range(10):
+        assert solver.solve(A, b, x0, tolerance=1e-2, keep=True)[1].iterations < fewest
+        solver.solve(A, b, x0)
+    assert solver._fewest == fewest and solver._lost == lost
+    assert solver.setups == 1

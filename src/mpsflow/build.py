@@ -138,7 +138,7 @@ def build_model(p: Parameters, setup: CaseSetup) -> Model:
         laplacian_correction=make_laplacian_correction(
             sc.laplacian.correction, sc.laplacian.correction_passes,
             sc.laplacian.correction_weight, sc.laplacian.correction_memory,
-            sc.laplacian.correction_fit),
+            sc.laplacian.correction_fit, sc.laplacian.correction_tolerance),
         shifting=make_shifting(sc.shifting.kind, sc.shifting.coefficient, d0, re_g, n0_g,
                                re_l),
         velocity_filter=VELOCITY_FILTERS[sc.filter.kind](sc.filter.strength, d0, re_f, n0_f,

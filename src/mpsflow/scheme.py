@@ -131,6 +131,11 @@ class LaplacianPart(Part):
         0.0, ge=0.0, le=1.0,
         description="gradient-divergence: share of L in the defect taken from the linear fit",
     )
+    correction_tolerance: float = Field(
+        0.0, ge=0.0, lt=1.0,
+        description="gradient-divergence: relative residual of the solves before the last "
+                    "(0: the solver's tolerance)",
+    )
 
 
 class FreeSurfacePart(Part):

@@ -53,7 +53,8 @@ class DistributedPetscCG(PetscCG):
         self.owned_rows = int(owned_rows)
         self.n_global = int(n_global)
 
-    def solve(self, A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray, *, keep: bool = False):
+    def solve(self, A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray, *, keep: bool = False,
+              tolerance: float | None = None):
         PETSc = self.PETSc
         k = self.owned_rows
         A = sp.csr_matrix(A)
@@ -78,7 +79,7 @@ class DistributedPetscCG(PetscCG):
         if self._ptap:
             options["matptap_via"] = "allatonce"
         try:
-            iterations, ok = self._run(M, pb, px, bnorm, True)
+            iterations, ok = self._run(M, pb, px, bnorm, True, tolerance)
         finally:
             if self._ptap:
                 options.delValue("matptap_via")

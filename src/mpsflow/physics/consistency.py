@@ -39,6 +39,7 @@ class NoLaplacianCorrection:
 
     active = False
     passes = 1
+    tolerance = 0.0
 
     def add_defect(self, model, s, dirichlet, rhs) -> None:  # pragma: no cover
         raise RuntimeError("NoLaplacianCorrection has no defect")
@@ -61,6 +62,9 @@ class GradientDivergenceCorrection:
     weight: float = 1.0
     memory: bool = True
     fit: float = 0.0
+    # the relative residual of the solves before the last (0: the solver's own): they
+    # only carry the iteration to the last, which starts from them
+    tolerance: float = 0.0
     active = True
     # a distributed run's halo refresh of a per-particle array (mpsflow.parallel): the
     # last pressure and its gradient are read at neighbours within the defect
@@ -138,12 +142,12 @@ LAPLACIAN_CORRECTIONS = {
 
 
 def make_laplacian_correction(kind: str, passes: int = 1, weight: float = 1.0,
-                              memory: bool = True, fit: float = 0.0):
+                              memory: bool = True, fit: float = 0.0, tolerance: float = 0.0):
     """The correction named ``kind`` (one of :data:`LAPLACIAN_CORRECTIONS`)."""
     try:
         if kind == "none":
             return NoLaplacianCorrection()
-        return LAPLACIAN_CORRECTIONS[kind](passes, weight, memory, fit)
+        return LAPLACIAN_CORRECTIONS[kind](passes, weight, memory, fit, tolerance)
     except KeyError:
         raise ValueError(f"unknown Laplacian correction '{kind}' (known: "
                          f"{', '.join(LAPLACIAN_CORRECTIONS)})") from None

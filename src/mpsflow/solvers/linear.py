@@ -2,7 +2,9 @@
 
 Each strategy is chosen once at set-up and called every step with the new matrix,
 the right-hand side and the previous pressure as initial guess (warm start).  All
-stop at the relative residual ``|b - A x| <= tolerance |b|``.
+stop at the relative residual ``|b - A x| <= tolerance |b|``; ``solve(...,
+tolerance=t)`` stops one solve at ``t`` instead (the passes of the gradient-divergence
+correction before its last, ``scheme.laplacian.correction_tolerance``).
 
 - ``amg-cg`` (the default; ``amg`` is another name for it): compiled CG preconditioned
   by a compiled V-cycle on a reused smoothed-aggregation hierarchy whose coarse
@@ -53,22 +55,25 @@ class _CG:
         raise NotImplementedError
 
     def solve(self, A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray, *,
-              keep: bool = False) -> tuple[np.ndarray, SolveInfo]:
+              keep: bool = False, tolerance: float | None = None
+              ) -> tuple[np.ndarray, SolveInfo]:
         """``A x = b`` from ``x0``; ``keep``: the next solve is with the same ``A`` (a
-        strategy may keep what it made of it; this one keeps nothing)."""
+        strategy may keep what it made of it; this one keeps nothing); ``tolerance``:
+        this solve's relative residual (default the strategy's)."""
         if not np.any(b):
             return np.zeros_like(b), SolveInfo(0, 0.0, True)
+        tol = self.tolerance if tolerance is None else tolerance
         M, built = self.preconditioner(A)
         count = [0]
 
         def tick(_):
             count[0] += 1
 
-        x, status = cg(A, b, x0=x0, rtol=self.tolerance, atol=0.0, maxiter=self.max_iterations,
+        x, status = cg(A, b, x0=x0, rtol=tol, atol=0.0, maxiter=self.max_iterations,
                        M=M, callback=tick)
         res = relative_residual(A, x, b)
         # SciPy reports the iteration cap even when the last iteration converged
-        return x, SolveInfo(count[0], res, status == 0 or res <= self.tolerance, built)
+        return x, SolveInfo(count[0], res, status == 0 or res <= tol, built)
 
 
 class JacobiCG(_CG):
@@ -117,11 +122,12 @@ class AMGCG(_CG):
         self._age += 1
         return self._ml.aspreconditioner(cycle="V"), stale
 
-    def solve(self, A, b, x0, *, keep: bool = False):
-        x, info = super().solve(A, b, x0)
-        self._last_iterations = info.iterations
-        if info.setup or self._base_iterations is None:
-            self._base_iterations = info.iterations
+    def solve(self, A, b, x0, *, keep: bool = False, tolerance: float | None = None):
+        x, info = super().solve(A, b, x0, tolerance=tolerance)
+        if tolerance is None:  # a looser solve says nothing of the hierarchy's age
+            self._last_iterations = info.iterations
+            if info.setup or self._base_iterations is None:
+                self._base_iterations = info.iterations
         return x, info
 
 
@@ -151,20 +157,21 @@ class CompiledCG:
             self._no_levels = (h.mats, h.dinvs, h.cinv, h.scratch, h.marks)
         return self._no_levels
 
-    def _run(self, A, b, x):
+    def _run(self, A, b, x, tolerance: float):
         ap, ai, ad = triple(A)
         w = self._vectors(A.shape[0])
         if self.kind == krylov.JACOBI:  # the V-cycle has the diagonals of its levels
             inverse_diagonal(ap, ai, ad, self._dinv)
         mats, dinvs, cinv, scratch, marks = self._levels(A)
-        return krylov.pcg(ap, ai, ad, np.ascontiguousarray(b, np.float64), x, self.tolerance,
+        return krylov.pcg(ap, ai, ad, np.ascontiguousarray(b, np.float64), x, tolerance,
                           self.max_iterations, self.kind, self._dinv, mats, dinvs, cinv,
                           scratch, marks, w[0], w[1], w[2], w[3])
 
     def solve(self, A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray, *,
-              keep: bool = False) -> tuple[np.ndarray, SolveInfo]:
+              keep: bool = False, tolerance: float | None = None
+              ) -> tuple[np.ndarray, SolveInfo]:
         x = np.array(x0, dtype=np.float64, copy=True)
-        it, res, ok = self._run(A, b, x)
+        it, res, ok = self._run(A, b, x, self.tolerance if tolerance is None else tolerance)
         return x, SolveInfo(int(it), float(res), bool(ok))
 
 
@@ -247,22 +254,24 @@ class CompiledAMG(CompiledCG):
             h.refresh(A)
         return h.mats, h.dinvs, h.cinv, h.scratch, h.marks
 
-    def solve(self, A, b, x0, *, keep: bool = False):
+    def solve(self, A, b, x0, *, keep: bool = False, tolerance: float | None = None):
         """As the base class; with ``keep`` the coarse levels formed for ``A`` are kept
         for the next solve with the same matrix (the passes of the gradient-divergence
         correction), which then skips their Galerkin products; without, they are
-        dropped after the solve."""
+        dropped after the solve.  A solve to another ``tolerance`` is left out of the
+        iterations that age the hierarchy (its count says nothing of it)."""
+        tol = self.tolerance if tolerance is None else tolerance
         built = self._stale(A)
         if built:
             self._build(A)
         x = np.array(x0, dtype=np.float64, copy=True)
-        it, res, ok = self._run(A, b, x)
+        it, res, ok = self._run(A, b, x, tol)
         total = it
         if not ok and not built:
             self._build(A)
             built = True
             x[:] = x0
-            it, res, ok = self._run(A, b, x)
+            it, res, ok = self._run(A, b, x, tol)
             total += it
         if keep:
             self._kept = A
@@ -270,7 +279,7 @@ class CompiledAMG(CompiledCG):
             self.hierarchy.release()
             self._kept = None
         self._age += 1
-        if it > 0:  # a zero right-hand side says nothing about the hierarchy
+        if it > 0 and tolerance is None:  # a zero right-hand side says nothing either
             if self._fewest is None or it < self._fewest:
                 self._fewest = it
             self._lost += it - self._fewest

@@ -163,7 +163,8 @@ class PetscCG:
         ksp.setFromOptions()
         return ksp
 
-    def _run(self, A, b, x, bnorm: float, rebuild: bool) -> tuple[int, bool]:
+    def _run(self, A, b, x, bnorm: float, rebuild: bool,
+             tolerance: float | None = None) -> tuple[int, bool]:
         if rebuild:  # a new KSP: KSPReset leaves GAMG's levels sized for the old hierarchy
             if self._ksp is not None:
                 self._ksp.destroy()
@@ -173,12 +174,14 @@ class PetscCG:
         ksp.setOperators(A)
         # |r| <= tol |b|: an absolute target, no relative one (PETSc's is relative to
         # the initial residual) and no divergence test (a warm start's |r0| is small)
-        ksp.setTolerances(rtol=0.0, atol=self.tolerance * bnorm, divtol=1e300,
+        tol = self.tolerance if tolerance is None else tolerance
+        ksp.setTolerances(rtol=0.0, atol=tol * bnorm, divtol=1e300,
                           max_it=self.max_iterations)
         ksp.solve(b, x)
         return int(ksp.getIterationNumber()), int(ksp.getConvergedReason()) > 0
 
-    def solve(self, A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray, *, keep: bool = False):
+    def solve(self, A: sp.csr_matrix, b: np.ndarray, x0: np.ndarray, *, keep: bool = False,
+              tolerance: float | None = None):
         if not np.any(b):
             return np.zeros_like(b), SolveInfo(0, 0.0, True)
         PETSc = self.PETSc
@@ -192,12 +195,12 @@ class PetscCG:
         px = PETSc.Vec().createWithArray(x, comm=PETSc.COMM_SELF)
         built = self._ksp is None or self._rows != n or self._age >= self.reuse_steps
         bnorm = float(np.linalg.norm(bb))
-        it, ok = self._run(M, pb, px, bnorm, built)
+        it, ok = self._run(M, pb, px, bnorm, built, tolerance)
         total = it
         if not ok and not built:  # the old preconditioner no longer serves: rebuild, redo
             built = True
             x[:] = x0
-            it, ok = self._run(M, pb, px, bnorm, True)
+            it, ok = self._run(M, pb, px, bnorm, True, tolerance)
             total += it
         if built:
             self.setups += 1

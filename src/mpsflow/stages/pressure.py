@@ -66,8 +66,11 @@ def solve_pressure(model: Model, s: State, dt: float) -> SolveInfo:
                         np.where(set_walls, p.pressure, 0.0))
         rhs[s.row_of[s.dry]] = 0.0
         x0 = p.pressure[s.rows] if s.n_rows < p.n else p.pressure
+        # the passes before the last to the correction's own tolerance, where it has one
+        loose = k < passes - 1 and correction.tolerance > 0.0
         with timer(s, "solve"):
-            x, info = s.solver.solve(A, rhs, x0, keep=k < passes - 1)
+            x, info = s.solver.solve(A, rhs, x0, keep=k < passes - 1,
+                                     tolerance=correction.tolerance if loose else None)
         if s.n_rows < p.n:
             p.pressure[s.rows] = x
             p.pressure[s.dummies] = 0.0
