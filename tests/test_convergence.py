@@ -21,7 +21,7 @@ def observed_order(d0s, errors) -> float:
 def test_hydrostatic_pressure_error_is_first_order():
     # the hydrostatic case's scheme ("consistent", adaptive step), 1 s, d0 = 2, 1, 0.5 cm:
     # relative L2 of the time-mean pressure against rho g (H - y); measured 2026-12-20:
-    # 0.441, 0.201, 0.096 %, order 1.10 (the surface pressure's extrapolation is of first
+    # 0.523, 0.232, 0.105 %, order 1.16 (the surface pressure's extrapolation is of first
     # order; with p = 0 at the surface particles 8.38, 4.18, 2.08 %, order 1.005, the
     # half-cell offset of the Dirichlet surface)
     d0s = [0.02, 0.01, 0.005]

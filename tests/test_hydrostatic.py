@@ -42,8 +42,8 @@ def assert_still(r, name: str):
 
 @pytest.mark.validation
 def test_hydrostatic_tank_stays_still_for_ten_seconds_at_the_adaptive_step(ten_seconds):
-    # measured 2026-12-20 with one thread: 0.0003 sqrt(g H), pressure L2 0.25 % (4.1 %
-    # with p = 0 at the surface particles), scatter 0.014 % (without the velocity filter
+    # measured 2026-12-20 with one thread: 0.0003 sqrt(g H), pressure L2 0.28 % (4.1 %
+    # with p = 0 at the surface particles), scatter 0.027 % (without the velocity filter
     # 0.0048 sqrt(g H); docs/model.md section 6)
     assert_still(ten_seconds, "hydrostatic 20x20, 10 s, adaptive step")
 
@@ -53,7 +53,7 @@ def test_wide_tank_from_the_dam_break_stays_still_for_ten_seconds():
     # the second still tank: the dam-break tank with the column filling it (80 x 20
     # at d0 = L/20 = 7.3 mm), scheme "consistent" (the library default is still the 1999
     # scheme, which loses this tank within 0.3 s), adaptive step, 10 s; measured
-    # 2026-12-20 with one thread: 0.0002 sqrt(g H), scatter 0.009 %, L2 0.25 % (without the
+    # 2026-12-20 with one thread: 0.0018 sqrt(g H), scatter 0.06 %, L2 0.27 % (without the
     # velocity filter the tank was lost at 4.1 s)
     r = run_tank(end_time=10.0, case="dam-break", particle_distance=0.146 / 20,
                  scheme="consistent", threads=1)
@@ -64,8 +64,8 @@ def test_wide_tank_from_the_dam_break_stays_still_for_ten_seconds():
 @pytest.mark.validation
 def test_hydrostatic_tank_stays_still_in_3d():
     # the 3D tank: the hydrostatic case in 3D, 20 x 10 x 20 fluid at d0 = 1 cm,
-    # 2 s, adaptive step; measured 2026-12-20 with one thread: 0.0014 sqrt(g H), L2
-    # 0.21 %, scatter 0.04 %
+    # 2 s, adaptive step; measured 2026-12-20 with one thread: 0.0011 sqrt(g H), L2
+    # 0.24 %, scatter 0.05 %
     r = run_tank(end_time=2.0, dim=3, gravity=[0.0, 0.0, -G], threads=1)
     assert r["fluid"] == 4000
     assert_still(r, "hydrostatic 20x10x20, 2 s, adaptive step")
@@ -75,7 +75,7 @@ def test_hydrostatic_tank_stays_still():
     # 20 x 20 fluid particles (d0 = 1 cm, H = W = 0.2 m), 1 s, case defaults (the
     # scheme "consistent" at the adaptive step); time mean over 0.5-1 s of each
     # particle's pressure against rho g (H - y) at its mean height: the 1 %;
-    # measured 2026-12-20: 0.20 % (4.2 % with p = 0 at the surface particles, which sit
+    # measured 2026-12-20: 0.23 % (4.2 % with p = 0 at the surface particles, which sit
     # d0/2 below the surface they stand for)
     r = run_tank(end_time=1.0)
     print(f"\nhydrostatic 20x20, 1 s: pressure L2 error {100 * r['l2']:.2f} %, max speed "

@@ -217,7 +217,8 @@ SCHEMES: dict[str, dict[str, dict[str, Any]]] = {
     },
     # the still-water scheme of docs/model.md section 6 (the hydrostatic case's): the
     # remedy's gradient, the mixed source with a weak density term (0.005), the pressure
-    # equation corrected towards the divergence of the gradient (three solves a step),
+    # equation corrected towards the divergence of the gradient (three solves a step, the
+    # first two to a relative residual of 1e-2, which the last starts from),
     # the dynamic stabilization of Tsuruta et al. (2013) at 0.95 d0 in place of the
     # collision, the bi-Laplacian velocity filter (0.02 a step) that stops the slow
     # modes of single particle rows, and p = 0 on the surface d0/2 beyond the surface
@@ -228,7 +229,8 @@ SCHEMES: dict[str, dict[str, dict[str, Any]]] = {
     "consistent": {
         "gradient": {"kind": "stabilized", "surface_walls": False},
         "source": {"kind": "mixed", "relaxation": 0.005},
-        "laplacian": {"correction": "gradient-divergence", "correction_passes": 3},
+        "laplacian": {"correction": "gradient-divergence", "correction_passes": 3,
+                      "correction_tolerance": 1e-2},
         "collision": {"kind": "dynamic", "distance": 0.95},
         "filter": {"kind": "bilaplacian", "strength": 0.02},
         "free_surface": {"pressure": "extrapolated"},

@@ -25,13 +25,17 @@ timeout "$LIMIT" "${MPIEXEC[@]}" -n 4 python tests/mpi/dam_break_agreement.py \
     --set turbulence=sps --set scheme.gradient.kind=stabilized
 # the parts that read values of their own at neighbours within one call (their halo
 # hook): the consistent scheme with the dynamic stabilization, the velocity filter and
-# the extrapolated surface (whose values its defect reads), the extrapolated surface
+# the extrapolated surface (whose values its defect reads), its first passes to their own
+# tolerance (tight here: a looser one leaves them as far apart as the ranks' multigrid
+# iterates, which the comparison with the serial run does not allow); the extrapolated
+# surface
 timeout "$LIMIT" "${MPIEXEC[@]}" -n 4 python tests/mpi/dam_break_agreement.py \
     --set scheme.gradient.kind=stabilized --set scheme.source.kind=mixed \
     --set scheme.laplacian.correction=gradient-divergence \
     --set scheme.laplacian.correction_passes=3 --set scheme.collision.kind=dynamic \
     --set scheme.collision.distance=0.95 --set scheme.filter.kind=bilaplacian \
-    --set scheme.free_surface.pressure=extrapolated
+    --set scheme.free_surface.pressure=extrapolated \
+    --set scheme.laplacian.correction_tolerance=1e-9
 timeout "$LIMIT" "${MPIEXEC[@]}" -n 4 python tests/mpi/dam_break_agreement.py \
     --set scheme.gradient.kind=stabilized --set scheme.source.kind=mixed \
     --set scheme.free_surface.pressure=extrapolated
