@@ -105,9 +105,11 @@ def _component(pos, i, j, d, period):
 def distance_sq(pos, i, j, period):
     """``|r_j - r_i|^2`` with the minimum image (``period`` as in :func:`component`).
 
-    Without periodic directions, 2D and 3D have the components written out and no loop
-    over the dimensions.  The sum is formed in the same order either way (from ``+0.0``,
-    which adding a square leaves as it is), so the results are the same to the bit."""
+    With ``period = None`` (the loops below, without periodic directions) the components
+    are written out and there is no loop over the dimensions; with an array, the loop
+    takes the minimum image in every direction.  The sum is formed in the same order
+    either way (from ``+0.0``, which adding a square leaves as it is), so a period of
+    zeros gives the same bits as ``None``."""
     raise NotImplementedError  # compiled only, through the overload below
 
 
@@ -127,8 +129,6 @@ def _distance_sq(pos, i, j, period):
         return plain
 
     def minimum_image(pos, i, j, period):
-        if not periodic(period):
-            return distance_sq(pos, i, j, None)
         r2 = 0.0
         for d in range(pos.shape[1]):
             dx = component(pos, i, j, d, period)
@@ -239,7 +239,15 @@ def _each_candidate(term, acc, data, pos, offsets, indices, i, period, source_j)
 @nb.njit(cache=True, inline="always")
 def any_within(pos, offsets, indices, i, period, re, source_j):
     """Whether ``i`` has a neighbour ``j`` with ``source_j`` and ``|r_ij| <= re``
-    (a coincident one included); stops at the first."""
+    (a coincident one included); stops at the first.  Without periodic directions the
+    loop runs with ``period = None``, as in :func:`each_within`."""
+    if periodic(period):
+        return _any_within(pos, offsets, indices, i, period, re, source_j)
+    return _any_within(pos, offsets, indices, i, None, re, source_j)
+
+
+@nb.njit(cache=True, inline="always")
+def _any_within(pos, offsets, indices, i, period, re, source_j):
     re2 = re * re
     for k in range(U(offsets[i]), U(offsets[i + 1])):
         j = indices[k]

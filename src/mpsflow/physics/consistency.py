@@ -39,7 +39,6 @@ class NoLaplacianCorrection:
 
     active = False
     passes = 1
-    tolerance = 0.0
 
     def add_defect(self, model, s, dirichlet, rhs) -> None:  # pragma: no cover
         raise RuntimeError("NoLaplacianCorrection has no defect")
