@@ -413,3 +413,56 @@ def test_the_loops_without_and_with_the_minimum_image_give_the_same_bits(dim, rn
     for a, b in zip(*results, strict=True):
         assert np.array_equal(a, b)
     assert np.count_nonzero(results[0][0]) > n // 2  # sums that are not trivially zero
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize("periodic", [False, True])
+def test_the_pair_tables_give_the_lists_bits(dim, periodic, rng):
+    """The operators the pressure stage evaluates several times at the same positions
+    read the pairs from a table (``pairs.tabulate``) instead of the neighbour list: the
+    same pairs in the same order with the same displacements and weights, so the same
+    sums bit for bit (the divergence, the Laplacian, the stabilized gradient, the
+    pressure matrix and its known Dirichlet values), on a list longer than the radius,
+    with masks, and in the arrays of an earlier, larger table."""
+    from mpsflow.kernels.pairs import tabulate
+    from mpsflow.solvers.assembly import add_dirichlet_values, ppe_matrix
+
+    n = 300
+    pos, box, period = random_cloud(rng, n, dim, periodic)
+    re, n0, lam = 1.1, 4.2, 0.6
+    offsets, indices = build_pairs(pos, re + 0.3, period, np.zeros(dim))
+    phi = rng.standard_normal(n)
+    u = rng.standard_normal((n, dim))
+    some = rng.random(n) < 0.8
+    every = np.ones(n, dtype=bool)
+    bigger = tabulate(pos, *build_pairs(pos, re + 0.6, period, np.zeros(dim)), period, re)
+    row_of = np.where(some, np.cumsum(some) - 1, -1)
+    dirichlet = some & (rng.random(n) < 0.2)
+    kw = dict(re=re, n0_number_density=4.0, n0_laplacian=4.5, lambda0=lam, density=1000.0,
+              dt=1e-3, relaxation=0.2, compressibility=1e-9, n_rows=int(some.sum()),
+              divergence=rng.standard_normal(n))
+    results = []
+    for table, scalars in ((None, None), (tabulate(pos, offsets, indices, period, re),
+                                          tabulate(pos, offsets, indices, period, re,
+                                                   displacements=False)),
+                           (tabulate(pos, offsets, indices, period, re, reuse=bigger),
+                            tabulate(pos, offsets, indices, period, re,
+                                     displacements=False, reuse=bigger))):
+        div, lap, known = np.empty(n), np.empty(n), np.zeros(int(some.sum()))
+        grad = np.empty((n, dim))
+        ops.vector_divergence(pos, u, offsets, indices, re, n0, period, every, some, div,
+                              table)
+        ops.scalar_laplacian(pos, phi, offsets, indices, re, n0, lam, period, some, every,
+                             lap, scalars)
+        ops.stabilized_gradient(pos, phi, offsets, indices, re, n0, period, some, some,
+                                every, some, 0.5, 0.3, grad, table)
+        A, rhs = ppe_matrix(pos, offsets, indices, period, row_of, dirichlet,
+                            4.0 + phi, table=scalars, **kw)
+        add_dirichlet_values(pos, offsets, indices, re, period, row_of, dirichlet, phi, 0.7,
+                             known, scalars)
+        results.append((div, lap, grad, A.indptr, A.indices, A.data, rhs, known))
+    for plain, tabled, reused in zip(*results, strict=True):
+        assert np.array_equal(plain, tabled)
+        assert np.array_equal(plain, reused)
+    assert np.count_nonzero(results[0][0]) > n // 2  # sums that are not trivially zero
+    assert np.count_nonzero(results[0][-1]) > n // 4

@@ -116,6 +116,11 @@ class State:
     divergence: np.ndarray = field(init=False)
     dry: np.ndarray = field(init=False)  # walls with no fluid within re_laplacian
     surface_values: np.ndarray = field(init=False)  # the surface particles' pressure
+    # the pair tables of the step's predicted positions (kernels/pairs.py, tabulate): made
+    # by the pressure stage where its operators are evaluated several times there (the
+    # deferred correction), read by it and the correction stage, which then moves the
+    # particles and marks them stale (their arrays are reused by the next step's)
+    pair_tables: PairTables | None = field(init=False, default=None)
     # row lengths of the last pressure matrix (sizes the next assembly's rows)
     matrix_row_lengths: np.ndarray | None = field(init=False, default=None)
     # timer(stage name) -> a context around each stage of step() (mpsflow.perf.bench); None:
@@ -144,6 +149,22 @@ class State:
         self.divergence = np.zeros(p.n)
         self.dry = np.zeros(p.n, dtype=np.bool_)
         self.surface_values = np.zeros(p.n)
+
+    def tables(self) -> PairTables | None:
+        """The pair tables if they hold the particles' present positions, else None."""
+        tables = self.pair_tables
+        return tables if tables is not None and tables.current else None
+
+
+@dataclass
+class PairTables:
+    """The pair tables at the step's predicted positions (:func:`mpsflow.kernels.pairs.tabulate`):
+    ``inner`` over the inner neighbour list at the gradient's radius (with displacements),
+    ``outer`` over the full list at the Laplacian's; ``current`` until the particles move."""
+
+    inner: tuple
+    outer: tuple
+    current: bool = True
 
 
 _UNTIMED = contextlib.nullcontext()

@@ -19,6 +19,7 @@ import numpy as np
 from .pairs import (
     component,
     each_candidate,
+    each_tabled,
     each_within,
     pair_weight,
     scalar_sums,
@@ -114,11 +115,12 @@ def _scalar_difference(acc, data, pos, period, i, j, r2, w):
 
 
 def scalar_laplacian(pos, phi, offsets, indices, re, n0, lambda0, period, active_i,
-                     source_j, out):
+                     source_j, out, table=None):
     """Laplacian of a scalar field (eq. 4); ``phi`` and ``out`` are ``(N,)``, inactive
-    entries zero."""
+    entries zero.  ``table``: a pair table of the list at ``re``
+    (:func:`~mpsflow.kernels.pairs.tabulate`), the same bits without the distances."""
     scalar_sums(_scalar_difference, (phi,), 2.0 * pos.shape[1] / (lambda0 * n0), pos,
-                offsets, indices, re, period, active_i, source_j, out)
+                offsets, indices, re, period, active_i, source_j, out, table)
 
 
 @nb.njit(cache=True, inline="always")
@@ -192,15 +194,16 @@ def _divergence_term(acc, data, pos, period, i, j, r2, w):
     return acc + dot * w / r2
 
 
-def vector_divergence(pos, u, offsets, indices, re, n0, period, active_i, source_j, out):
+def vector_divergence(pos, u, offsets, indices, re, n0, period, active_i, source_j, out,
+                      table=None):
     """Divergence of a vector field at the particles with ``active_i``.
 
     ``<div u>_i = (d/n0) sum_j (u_j - u_i) . r_ij / |r_ij|^2 w(|r_ij|; re)`` (the
     trace of the gradient of eq. 22); ``u`` is ``(N, dim)`` (m/s), ``out`` ``(N,)``
-    (1/s), inactive entries zero.
+    (1/s), inactive entries zero.  ``table`` as in :func:`scalar_laplacian`.
     """
     scalar_sums(_divergence_term, (u,), pos.shape[1] / n0, pos, offsets, indices, re,
-                period, active_i, source_j, out)
+                period, active_i, source_j, out, table)
 
 
 @nb.njit(cache=True, inline="always")
@@ -245,7 +248,8 @@ def _stabilized_term(acc, data, pos, period, i, j, r2, w):
 
 @nb.njit(cache=True, parallel=True)
 def stabilized_gradient(pos, phi, offsets, indices, re, n0, period, active_i, source_j,
-                        stabilizer_j, minimum_j, re_stabilizer, min_eigenvalue, out):
+                        stabilizer_j, minimum_j, re_stabilizer, min_eigenvalue, out,
+                        table=None):
     """Corrected gradient plus the minimum-pressure repulsion restricted to close pairs.
 
     ``<grad phi>_i = C_i (d/n0) sum_j (phi_j - phi_i) r_ij/|r_ij|^2 w(|r_ij|; re)
@@ -266,8 +270,7 @@ def stabilized_gradient(pos, phi, offsets, indices, re, n0, period, active_i, so
     otherwise preload the pairs below it).  ``out`` is ``(N, dim)``; inactive rows are
     zero.
 
-    The sums are kept in registers; only the eigenvalue test and the solve, which need
-    ``M_i`` as an array, allocate one per particle.
+    The sums are kept in registers.  ``table`` as in :func:`scalar_laplacian`.
     """
     n, dim = pos.shape
     coef = dim / n0
@@ -277,11 +280,18 @@ def stabilized_gradient(pos, phi, offsets, indices, re, n0, period, active_i, so
             out[i, d] = 0.0
         if not active_i[i]:
             continue
-        phi_hat = each_within(_minimum_term, phi[i], (phi,), pos, offsets, indices, i,
-                              period, re, minimum_j)
+        if table is None:  # numba compiles one branch, by the type of table
+            phi_hat = each_within(_minimum_term, phi[i], (phi,), pos, offsets, indices, i,
+                                  period, re, minimum_j)
+        else:
+            phi_hat = each_tabled(_minimum_term, phi[i], (phi,), pos, table, i, minimum_j)
         data = (phi, source_j, stabilizer_j, coef, re_stabilizer, phi_hat)
-        acc = each_within(_stabilized_term, zeros, data, pos, offsets, indices, i, period,
-                          re, (source_j, stabilizer_j))
+        if table is None:
+            acc = each_within(_stabilized_term, zeros, data, pos, offsets, indices, i,
+                              period, re, (source_j, stabilizer_j))
+        else:
+            acc = each_tabled(_stabilized_term, zeros, data, pos, table, i,
+                              (source_j, stabilizer_j))
         g = _corrected(acc, dim, min_eigenvalue)
         for d in range(dim):
             out[i, d] = g[d] + acc[3 + d]

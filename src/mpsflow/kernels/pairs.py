@@ -44,6 +44,15 @@ differences; with them, to the minimum image.  The loop is compiled once for eac
 picked per particle.  A term takes its displacements from these two and reads
 ``period`` nowhere else.
 
+A *pair table* (:func:`tabulate`) holds the pairs inside one radius with their
+displacements, squared distances and weights, for the operators evaluated several times
+at the same positions (the pressure stage's deferred correction,
+:mod:`mpsflow.physics.consistency`): :func:`each_tabled` hands the same terms the stored
+values, in the order of the list, so they give the same bits as :func:`each_within`
+without computing a distance again.
+``component`` reads the table's displacement where ``period`` is the pair's
+``(displacements, k)``.
+
 ``takes``, ``component`` and ``distance_sq`` are overloads that numba compiles as small
 functions of their own, which the compiler then inlines; inlined into numba's IR
 instead (``inline="always"``), twice in one loop, they tripped numba's own check of
@@ -93,6 +102,8 @@ def component(pos, i, j, d, period):
 def _component(pos, i, j, d, period):
     if isinstance(period, types.NoneType):
         return lambda pos, i, j, d, period: pos[j, d] - pos[i, d]
+    if isinstance(period, types.BaseTuple):  # a pair table's (displacements, k): each_tabled
+        return lambda pos, i, j, d, period: period[0][period[1], d]
 
     def minimum_image(pos, i, j, d, period):
         dx = pos[j, d] - pos[i, d]
@@ -201,17 +212,21 @@ def _each_within(term, acc, data, pos, offsets, indices, i, period, re, source_j
 
 @nb.njit(cache=True, parallel=True)
 def scalar_sums(term, data, coef, pos, offsets, indices, re, period, active_i, source_j,
-                out):
+                out, table=None):
     """``out_i = coef * sum_j term`` (:func:`each_within` from 0) at the particles with
     ``active_i``, zero elsewhere: the one loop of the operators with a scalar per
     particle (the scalar Laplacian, the divergence, the rate of the number density, the
-    linear fit's Laplacian).  ``out`` is ``(N,)``."""
+    linear fit's Laplacian).  ``out`` is ``(N,)``.  With a pair ``table`` of the list at
+    ``re`` (:func:`tabulate`) the loop is :func:`each_tabled`, with the same bits."""
     for i in nb.prange(pos.shape[0]):
         out[i] = 0.0
         if not active_i[i]:
             continue
-        out[i] = coef * each_within(term, 0.0, data, pos, offsets, indices, i, period, re,
-                                    source_j)
+        if table is None:  # numba compiles one branch, by the type of table
+            out[i] = coef * each_within(term, 0.0, data, pos, offsets, indices, i, period,
+                                        re, source_j)
+        else:
+            out[i] = coef * each_tabled(term, 0.0, data, pos, table, i, source_j)
 
 
 @nb.njit(cache=True, inline="always")
@@ -233,6 +248,76 @@ def _each_candidate(term, acc, data, pos, offsets, indices, i, period, source_j)
         if not takes(source_j, j):
             continue
         acc = term(acc, data, pos, period, i, j, distance_sq(pos, i, j, period), 0.0)
+    return acc
+
+
+@nb.njit(cache=True, parallel=True)
+def _fill_table(pos, offsets, indices, period, re, ends, table_indices, displacements,
+                r2s, weights):
+    """The pairs of :func:`each_within` in the order of the list, each particle's from
+    ``offsets[i]`` to ``ends[i]``."""
+    data = (table_indices, r2s, weights, displacements)
+    for i in nb.prange(pos.shape[0]):
+        ends[i] = each_within(_fill_term, offsets[i], data, pos, offsets, indices, i, period,
+                              re, None)
+
+
+@nb.njit(cache=True, inline="always")
+def _fill_term(acc, data, pos, period, i, j, r2, w):
+    """Store the pair at slot ``acc`` of the table; ``data = (indices, r2, w,
+    displacements)`` (the last empty without displacements)."""
+    data[0][acc] = j
+    data[1][acc] = r2
+    data[2][acc] = w
+    if data[3].shape[0] > 0:
+        for d in range(pos.shape[1]):
+            data[3][acc, d] = component(pos, i, j, d, period)
+    return acc + 1
+
+
+def tabulate(pos, offsets, indices, period, re, displacements=True, reuse=None):
+    """The pair table of the CSR neighbour list ``(offsets, indices)`` at radius ``re``:
+    ``(starts, ends, indices, displacements, r2, w)``, the pairs of particle ``i`` with
+    ``0 < r2 <= re^2`` in slots ``starts[i]`` to ``ends[i]`` in the order of the list
+    (:func:`each_tabled`; the slots are the list's, so one pass fills them).
+    ``displacements`` ``(slots, dim)`` is ``r_j - r_i`` with the minimum image; without
+    ``displacements`` it is empty (for terms that read none, such as the scalar
+    Laplacian's).  ``reuse``, an earlier table, lends its arrays where they are large
+    enough (fresh memory costs a page fault a page, as much as the filling itself)."""
+    n, dim = pos.shape
+    slots = indices.shape[0]
+    rows = slots if displacements else 0
+
+    def array(k, shape, dtype):
+        old = reuse[k] if reuse is not None else None
+        if old is not None and old.dtype == dtype and old.shape[0] >= shape[0] \
+                and old.shape[1:] == shape[1:]:
+            return old
+        return np.empty((max(shape[0], int(1.1 * shape[0])),) + shape[1:], dtype=dtype)
+
+    ends = array(1, (n,), offsets.dtype)
+    table_indices = array(2, (slots,), indices.dtype)
+    table_displacements = array(3, (rows, dim), np.float64)
+    if not displacements:
+        table_displacements = table_displacements[:0]
+    r2 = array(4, (slots,), np.float64)
+    w = array(5, (slots,), np.float64)
+    _fill_table(pos, offsets, indices, period, re, ends, table_indices, table_displacements,
+                r2, w)
+    return offsets, ends, table_indices, table_displacements, r2, w
+
+
+@nb.njit(cache=True, inline="always")
+def each_tabled(term, acc, data, pos, table, i, source_j):
+    """``acc`` after ``term`` over the pairs of ``i`` in the pair ``table`` (of
+    :func:`tabulate`) with ``source_j``: :func:`each_within` over the list and radius the
+    table was made from, from the stored values (``component`` reads the stored
+    displacement), so with the same bits."""
+    for k in range(U(table[0][i]), U(table[1][i])):
+        j = table[2][k]
+        if not takes(source_j, j):
+            continue
+        acc = term(acc, data, pos, (table[3], k), i, j, table[4][k], table[5][k])
     return acc
 
 

@@ -85,21 +85,24 @@ class GradientDivergenceCorrection:
         sources = carriers
         if not model.surface_walls_in_gradient:
             sources = carriers & ~(dirichlet & s.solid)
+        # the pressure stage's pair tables of these positions, where it made them
+        tables = s.tables()
         grad = np.zeros_like(p.pos)
         model.pressure_gradient.evaluate(p.pos, pressure, nl.inner_offsets, nl.inner_indices,
                                          model.re_gradient, model.n0_gradient, model.period,
                                          s.fluid, sources, carriers, grad,
-                                         surface=dirichlet)
+                                         surface=dirichlet,
+                                         table=tables.inner if tables else None)
         if self.halo is not None:  # the halo's own gradients lack neighbours
             self.halo(grad)
         dg = np.zeros(p.n)
         ops.vector_divergence(p.pos, grad, nl.inner_offsets, nl.inner_indices,
                               model.re_gradient, model.n0_gradient, model.period, carriers,
-                              carriers, dg)
+                              carriers, dg, tables.inner if tables else None)
         lap = np.zeros(p.n)
         ops.scalar_laplacian(p.pos, pressure, nl.offsets, nl.indices, model.re_laplacian,
                              model.n0_laplacian, model.lambda0, model.period, carriers,
-                             carriers, lap)
+                             carriers, lap, tables.outer if tables else None)
         if self.fit > 0.0:
             # a share ``fit`` of L replaced by the Laplacian of each row's local linear
             # fit (its corrected gradient, without the close-pair term), which is L for

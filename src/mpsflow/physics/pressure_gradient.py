@@ -28,7 +28,8 @@ class MinimumPressureGradient:
     use_minimum: bool = True
 
     def evaluate(self, pos, pressure, offsets, indices, re, n0, period, active, sources,
-                 carriers, out, surface=None):
+                 carriers, out, surface=None, table=None):
+        """The gradient at ``active`` particles into ``out`` (``table`` unused)."""
         ops.scalar_gradient(pos, pressure, offsets, indices, re, n0, period, active, sources,
                             self.use_minimum, out)
 
@@ -54,9 +55,11 @@ class StabilizedGradient:
     walls_in_difference: bool = True
 
     def evaluate(self, pos, pressure, offsets, indices, re, n0, period, active, sources,
-                 carriers, out, surface=None):
+                 carriers, out, surface=None, table=None):
         """``sources`` enter the corrected difference; every pressure carrier the
-        repulsion, so walls always push back on close fluid particles."""
+        repulsion, so walls always push back on close fluid particles.  ``table``, a pair
+        table of the list at ``re`` (:func:`mpsflow.kernels.pairs.tabulate`), gives the
+        same bits without computing the pairs' distances again."""
         if not self.walls_in_difference:
             sources = sources & active
         minimum = carriers
@@ -64,7 +67,7 @@ class StabilizedGradient:
             minimum = carriers & ~surface
         ops.stabilized_gradient(pos, pressure, offsets, indices, re, n0, period, active,
                                 sources, carriers, minimum, self.stabilizer_radius,
-                                self.min_eigenvalue, out)
+                                self.min_eigenvalue, out, table)
 
 
 # The gradient models by their name in the case schema (``pressure_gradient``): each

@@ -86,7 +86,7 @@ class DensitySource:
     clip_negative: bool
 
     def divergence(self, pos, vel, offsets, indices, re, n0, period, carriers,
-                   out: np.ndarray) -> np.ndarray | None:
+                   out: np.ndarray, table=None) -> np.ndarray | None:
         """The velocity divergence the source needs (none)."""
         return None
 
@@ -95,9 +95,11 @@ class DensitySource:
         particle, or None) of the right-hand side ``(gamma/dt^2) (n* - n0)/n0 - D/dt``."""
         p = s.particles
         nl = s.neighbors
+        tables = s.tables()
         return self.relaxation, self.divergence(
             p.pos, p.vel, nl.inner_offsets, nl.inner_indices, model.re_gradient,
-            model.n0_gradient, model.period, s.pressure_carrier, s.divergence)
+            model.n0_gradient, model.period, s.pressure_carrier, s.divergence,
+            table=tables.inner if tables else None)
 
 
 @dataclass(frozen=True)
@@ -105,10 +107,11 @@ class MixedSource(DensitySource):
     """Velocity divergence plus the weak density term."""
 
     def divergence(self, pos, vel, offsets, indices, re, n0, period, carriers,
-                   out: np.ndarray) -> np.ndarray:
-        """``<div u*>_i`` at every pressure carrier, into ``out``."""
+                   out: np.ndarray, table=None) -> np.ndarray:
+        """``<div u*>_i`` at every pressure carrier, into ``out`` (over the pair ``table``
+        of the list at ``re`` where one is given: the same bits)."""
         ops.vector_divergence(pos, vel, offsets, indices, re, n0, period, carriers, carriers,
-                              out)
+                              out, table)
         return out
 
 

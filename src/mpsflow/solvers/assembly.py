@@ -23,7 +23,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..kernels import U
-from ..kernels.pairs import each_candidate, each_within, inside
+from ..kernels.pairs import each_candidate, each_tabled, each_within, inside
 
 
 @nb.njit(cache=True, inline="always")
@@ -77,12 +77,14 @@ def _row_term(acc, data, pos, period, i, j, r2, w):
 @nb.njit(cache=True, parallel=True)
 def _fill(pos, offsets, indices, re, period, row_of, dirichlet, number_density, n0,
           coef_lap, diag_shift, source_coef, divergence, divergence_coef, visit, starts,
-          stops, cols, vals, rhs, unsorted, lengths):
+          stops, cols, vals, rhs, unsorted, lengths, table):
     """Rows in the order of the neighbour lists, the diagonal placed before the first
     neighbour of higher index: sorted columns when the lists are sorted (``unsorted[r]``
     is set for a row that is not).  Only the particles ``visit`` (all with a row, or
     some) are done.  Row ``r`` goes to ``starts[r]:stops[r]`` and its length to
-    ``lengths[r]``, -1 if it did not fit (the rest of that row is not written)."""
+    ``lengths[r]``, -1 if it did not fit (the rest of that row is not written).  With a
+    pair ``table`` of the lists at ``re`` (:func:`mpsflow.kernels.pairs.tabulate`) the
+    pairs come from it, with the same bits."""
     data = (row_of, dirichlet, coef_lap, cols, vals, unsorted)
     for v in nb.prange(visit.shape[0]):
         i = visit[v]
@@ -99,9 +101,12 @@ def _fill(pos, offsets, indices, re, period, row_of, dirichlet, number_density, 
             lengths[r] = 1 if stop > start else -1
             rhs[r] = 0.0
             continue
-        diag, at, p, _, _, _ = each_within(
-            _row_term, (diag_shift, np.int64(-1), start, np.int64(-1), r, stop), data, pos,
-            offsets, indices, i, period, re, row_of)
+        first = (diag_shift, np.int64(-1), start, np.int64(-1), r, stop)
+        if table is None:  # numba compiles one branch, by the type of table
+            diag, at, p, _, _, _ = each_within(_row_term, first, data, pos, offsets, indices,
+                                               i, period, re, row_of)
+        else:
+            diag, at, p, _, _, _ = each_tabled(_row_term, first, data, pos, table, i, row_of)
         if at < 0:
             at = p
             p += 1
@@ -154,7 +159,7 @@ def _compact(sources, lengths, spilled, spill_cols, spill_vals, indptr, cols, va
 
 def assemble_ppe(pos, offsets, indices, period, row_of, dirichlet, number_density, *,
                  re, n0_number_density, n0_laplacian, lambda0, density, dt, relaxation,
-                 compressibility, n_rows, divergence=None, hint=None, rows=None):
+                 compressibility, n_rows, divergence=None, hint=None, rows=None, table=None):
     """Return ``(indptr, indices, data, rhs)`` of the CSR pressure matrix, columns sorted.
 
     ``row_of[i]`` is the matrix row of particle ``i`` (``-1`` for dummies, rows in
@@ -173,7 +178,9 @@ def assemble_ppe(pos, offsets, indices, period, row_of, dirichlet, number_densit
     neighbour lists would take 1.4 times the matrix in 2D and about twice in 3D).  The
     few rows that outgrow their room are filled again into spare room as long as their
     neighbour lists; only where moving a row down would overwrite one not yet moved does
-    the step count after all.  Either way the matrix is the same, bit for bit.
+    the step count after all.  Either way the matrix is the same, bit for bit, and so it
+    is with ``table``, a pair table of the lists at ``re``
+    (:func:`mpsflow.kernels.pairs.tabulate`), which saves the fill the pairs' distances.
     """
     dim = pos.shape[1]
     rhs = np.empty(n_rows)
@@ -191,7 +198,7 @@ def assemble_ppe(pos, offsets, indices, period, row_of, dirichlet, number_densit
     indptr = None
     if hint is not None and hint.shape[0] == n_rows and n_rows > 0:
         indptr, cols, vals = _fill_into_room(args, rows, hint, offsets, n_rows, rhs, unsorted,
-                                             lengths)
+                                             lengths, table)
     if indptr is None:
         counts = np.zeros(n_rows + 1, dtype=np.int64)
         _count(pos, offsets, indices, re, period, row_of, dirichlet, counts)
@@ -199,7 +206,7 @@ def assemble_ppe(pos, offsets, indices, period, row_of, dirichlet, number_densit
         nnz = int(indptr[-1])
         cols = np.empty(nnz, dtype=np.int32)
         vals = np.empty(nnz)
-        _fill(*args, rows, indptr[:-1], indptr[1:], cols, vals, rhs, unsorted, lengths)
+        _fill(*args, rows, indptr[:-1], indptr[1:], cols, vals, rhs, unsorted, lengths, table)
     if unsorted.any():
         A = sp.csr_matrix((vals, cols, indptr), shape=(n_rows, n_rows))
         A.has_sorted_indices = False
@@ -208,7 +215,7 @@ def assemble_ppe(pos, offsets, indices, period, row_of, dirichlet, number_densit
     return indptr, cols, vals, rhs
 
 
-def _fill_into_room(args, rows, hint, offsets, n_rows, rhs, unsorted, lengths):
+def _fill_into_room(args, rows, hint, offsets, n_rows, rhs, unsorted, lengths, table):
     """The hinted fill of :func:`assemble_ppe`: ``(indptr, cols, vals)``, or three
     ``None`` where the rows cannot be moved together in place (then count)."""
     room = np.empty(n_rows + 1, dtype=np.int64)
@@ -217,7 +224,7 @@ def _fill_into_room(args, rows, hint, offsets, n_rows, rhs, unsorted, lengths):
     np.cumsum(room, out=room)
     cols = np.empty(total, dtype=np.int32)
     vals = np.empty(total)
-    _fill(*args, rows, room[:-1], room[1:], cols, vals, rhs, unsorted, lengths)
+    _fill(*args, rows, room[:-1], room[1:], cols, vals, rhs, unsorted, lengths, table)
     sources = room[:-1]
     spilled = lengths < 0
     spill_cols, spill_vals = np.empty(0, dtype=np.int32), np.empty(0)
@@ -231,7 +238,7 @@ def _fill_into_room(args, rows, hint, offsets, n_rows, rhs, unsorted, lengths):
         spill_cols = np.empty(int(ends[again[-1]]), dtype=np.int32)
         spill_vals = np.empty(spill_cols.shape[0])
         _fill(*args, rows[again], sources, ends, spill_cols, spill_vals, rhs, unsorted,
-              lengths)
+              lengths, table)
     indptr = np.zeros(n_rows + 1, dtype=np.int64)
     np.cumsum(lengths, out=indptr[1:])
     if np.any(indptr[1:] > room[1:]):  # a row would overwrite one not yet moved
@@ -251,17 +258,21 @@ def _known_term(acc, data, pos, period, i, j, r2, w):
 
 @nb.njit(cache=True, parallel=True)
 def add_dirichlet_values(pos, offsets, indices, re, period, row_of, dirichlet, values,
-                         coef_lap, rhs):
+                         coef_lap, rhs, table=None):
     """``rhs[r] += coef_lap sum_j w_ij p_j`` over the Dirichlet neighbours ``j`` of the
     particle of each unknown row: the known values ``values`` (Pa) that
-    :func:`assemble_ppe` takes as 0 when it drops their columns."""
+    :func:`assemble_ppe` takes as 0 when it drops their columns (``table`` as in
+    :func:`assemble_ppe`)."""
     data = (dirichlet, values)
     for i in nb.prange(pos.shape[0]):
         r = row_of[i]
         if r < 0 or dirichlet[i]:
             continue
-        rhs[r] += coef_lap * each_within(_known_term, 0.0, data, pos, offsets, indices, i,
-                                         period, re, None)
+        if table is None:  # numba compiles one branch, by the type of table
+            rhs[r] += coef_lap * each_within(_known_term, 0.0, data, pos, offsets, indices,
+                                             i, period, re, None)
+        else:
+            rhs[r] += coef_lap * each_tabled(_known_term, 0.0, data, pos, table, i, None)
 
 
 def laplacian_coefficient(dim: int, lambda0: float, n0_laplacian: float,

@@ -23,7 +23,12 @@ def correct(model: Model, s: State, dt: float) -> None:
     if not model.surface_walls_in_gradient:
         sources = s.pressure_carrier & ~(p.free_surface & s.solid)
     with per_particle():
+        # the pressure stage's pair tables of these positions, where it made them
+        tables = s.tables()
         gradient.evaluate(p.pos, p.pressure, nl.inner_offsets, nl.inner_indices,
                           model.re_gradient, model.n0_gradient, model.period, s.fluid,
-                          sources, s.pressure_carrier, s.work, surface=p.free_surface)
+                          sources, s.pressure_carrier, s.work, surface=p.free_surface,
+                          table=tables.inner if tables else None)
         stages.pressure_correction(p.pos, p.vel, s.work, s.fluid, -dt / model.density, dt)
+        if tables is not None:  # the particles have moved
+            tables.current = False

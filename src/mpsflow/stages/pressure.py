@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..kernels.pairs import tabulate
 from ..physics.dry_walls import mark_dry_walls
 from ..solvers.assembly import add_dirichlet_values, laplacian_coefficient, ppe_matrix
 from ..solvers.linear import SolveInfo
-from ..state import Model, State, per_particle, timer
+from ..state import Model, PairTables, State, per_particle, timer
 
 
 def solve_pressure(model: Model, s: State, dt: float) -> SolveInfo:
@@ -15,6 +16,12 @@ def solve_pressure(model: Model, s: State, dt: float) -> SolveInfo:
     p = s.particles
     nl = s.neighbors
     source = model.source
+    correction = model.laplacian_correction
+    if correction.active:  # its operators are evaluated several times at these positions
+        with per_particle():
+            s.pair_tables = tabulate_pairs(model, s)
+    tables = s.tables()
+    outer = tables.outer if tables is not None else None
     with per_particle():
         # the pressure of the surface particles, from the previous step's (physics/surface.py)
         known = model.surface_pressure.values(
@@ -37,7 +44,7 @@ def solve_pressure(model: Model, s: State, dt: float) -> SolveInfo:
                 n0_laplacian=model.n0_laplacian, lambda0=model.lambda0, density=model.density,
                 dt=dt, relaxation=relaxation, compressibility=source.compressibility,
                 n_rows=s.n_rows, divergence=divergence, hint=s.matrix_row_lengths,
-                rows=s.rows)
+                rows=s.rows, table=outer)
         if known is not None:  # their identity rows and the columns dropped for them
             _impose(model, s, rhs, p.free_surface, p.free_surface, known)
         # dry walls carry no source (physics/dry_walls.py)
@@ -45,7 +52,6 @@ def solve_pressure(model: Model, s: State, dt: float) -> SolveInfo:
         mark_dry_walls(p.pos, nl.offsets, nl.indices, model.re_laplacian, model.period,
                        s.solid, s.fluid, s.dry)
     s.matrix_row_lengths = np.diff(A.indptr).astype(np.int32)
-    correction = model.laplacian_correction
     base = rhs.copy() if correction.active or wall_pressure.active else rhs
     passes = correction.passes if correction.active else 1
     for k in range(passes):
@@ -81,6 +87,18 @@ def solve_pressure(model: Model, s: State, dt: float) -> SolveInfo:
     return info
 
 
+def tabulate_pairs(model: Model, s: State) -> PairTables:
+    """The pair tables of the present positions, in the arrays of the state's last ones."""
+    p = s.particles
+    nl = s.neighbors
+    last = s.pair_tables
+    inner = tabulate(p.pos, nl.inner_offsets, nl.inner_indices, model.period,
+                     model.re_gradient, reuse=last.inner if last is not None else None)
+    outer = tabulate(p.pos, nl.offsets, nl.indices, model.period, model.re_laplacian,
+                     displacements=False, reuse=last.outer if last is not None else None)
+    return PairTables(inner, outer)
+
+
 def _impose(model: Model, s: State, rhs: np.ndarray, rows: np.ndarray,
             columns: np.ndarray, values: np.ndarray) -> None:
     """Dirichlet values in ``rhs``: the identity rows of the particles ``rows`` get their
@@ -89,7 +107,9 @@ def _impose(model: Model, s: State, rhs: np.ndarray, rows: np.ndarray,
     p = s.particles
     nl = s.neighbors
     rhs[s.row_of[rows]] = values[rows]
+    tables = s.tables()
     add_dirichlet_values(p.pos, nl.offsets, nl.indices, model.re_laplacian, model.period,
                          s.row_of, columns, values,
                          laplacian_coefficient(model.dim, model.lambda0, model.n0_laplacian,
-                                               model.density), rhs)
+                                               model.density), rhs,
+                         tables.outer if tables is not None else None)
