@@ -117,3 +117,30 @@ def test_the_scheme_part_builds_the_filter_in_metres():
     n0, lam = ops.lattice_reference(2, 2.1 * 0.02, 0.02)
     assert (f.strength, f.d0, f.re, f.n0, f.lambda0) == pytest.approx(
         (0.01, 0.02, 0.042, n0, lam), rel=1e-14)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_the_filter_over_the_inner_list_gives_the_full_lists_bits(dim, rng):
+    """The explicit stage hands the filter the inner neighbour list where the filter's
+    radius is no longer than the short one (stages/explicit.py): its rows hold the same
+    pairs within that radius, sorted as the full list's, so the change is the same to
+    the bit with half the candidates."""
+    from mpsflow.neighbors import build_lists
+
+    n = 400 if dim == 2 else 1500  # periodic in x, at least three search radii long
+    pos, box, period = random_cloud(rng, n, dim, True)
+    scale = (n * D0 ** dim / np.prod(box)) ** (1.0 / dim)  # mean spacing D0
+    pos *= scale
+    period *= scale
+    filt = make_filter(dim)
+    lists = build_lists(pos, 3.4 * D0, RE * D0 + 0.2 * D0, period, np.zeros(dim))
+    vel = rng.standard_normal((n, dim))
+    fluid = rng.random(n) < 0.8
+    every = np.ones(n, dtype=bool)
+    full, inner = np.empty((n, dim)), np.empty((n, dim))
+    filt.change(pos, vel, lists.offsets, lists.indices, period, fluid, every, full)
+    filt.change(pos, vel, lists.inner_offsets, lists.inner_indices, period, fluid, every,
+                inner)
+    assert lists.inner_indices.shape[0] < 0.6 * lists.indices.shape[0]
+    assert np.count_nonzero(full[fluid]) > 0.9 * full[fluid].size
+    assert np.array_equal(full, inner)

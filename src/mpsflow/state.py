@@ -116,11 +116,13 @@ class State:
     divergence: np.ndarray = field(init=False)
     dry: np.ndarray = field(init=False)  # walls with no fluid within re_laplacian
     surface_values: np.ndarray = field(init=False)  # the surface particles' pressure
-    # the pair tables of the step's predicted positions (kernels/pairs.py, tabulate): made
-    # by the pressure stage where its operators are evaluated several times there (the
-    # deferred correction), read by it and the correction stage, which then moves the
-    # particles and marks them stale (their arrays are reused by the next step's)
+    # the pair tables of the step's predicted positions (stages/neighbors.py,
+    # tabulate_pairs): made by the pressure stage where its operators are evaluated several
+    # times there (the deferred correction), read by it and the correction stage, which
+    # then moves the particles and marks them stale; each new set reuses the arrays of the
+    # last (table_arrays)
     pair_tables: PairTables | None = field(init=False, default=None)
+    table_arrays: dict = field(init=False, default_factory=dict, repr=False)
     # row lengths of the last pressure matrix (sizes the next assembly's rows)
     matrix_row_lengths: np.ndarray | None = field(init=False, default=None)
     # timer(stage name) -> a context around each stage of step() (mpsflow.perf.bench); None:
@@ -158,7 +160,7 @@ class State:
 
 @dataclass
 class PairTables:
-    """The pair tables at the step's predicted positions (:func:`mpsflow.kernels.pairs.tabulate`):
+    """Pair tables of the particles' positions (:func:`mpsflow.kernels.pairs.tabulate`):
     ``inner`` over the inner neighbour list at the gradient's radius (with displacements),
     ``outer`` over the full list at the Laplacian's; ``current`` until the particles move."""
 

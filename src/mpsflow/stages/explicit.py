@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from ..state import Model, State, per_particle, timed
+from .neighbors import short_radius
 
 
 @timed("explicit_forces")
@@ -33,7 +34,12 @@ def filter_velocity(model: Model, s: State) -> None:
 def _filter(model: Model, s: State) -> None:
     p = s.particles
     nl = s.neighbors
+    # the inner list where it holds the filter's pairs (its radius no longer than the
+    # short one): the same pairs in the same order as the full list's, half the candidates
+    offsets, indices = nl.offsets, nl.indices
+    if model.velocity_filter.re <= short_radius(model):
+        offsets, indices = nl.inner_offsets, nl.inner_indices
     with per_particle():
-        model.velocity_filter.change(p.pos, p.vel, nl.offsets, nl.indices, model.period,
+        model.velocity_filter.change(p.pos, p.vel, offsets, indices, model.period,
                                      s.fluid, s.everyone, s.work)
     p.vel += s.work

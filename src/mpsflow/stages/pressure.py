@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..kernels.pairs import tabulate
 from ..physics.dry_walls import mark_dry_walls
 from ..solvers.assembly import add_dirichlet_values, laplacian_coefficient, ppe_matrix
 from ..solvers.linear import SolveInfo
-from ..state import Model, PairTables, State, per_particle, timer
+from ..state import Model, State, per_particle, timer
+from .neighbors import tabulate_pairs
 
 
 def solve_pressure(model: Model, s: State, dt: float) -> SolveInfo:
@@ -85,18 +85,6 @@ def solve_pressure(model: Model, s: State, dt: float) -> SolveInfo:
     if source.clip_negative:
         np.maximum(p.pressure, 0.0, out=p.pressure)
     return info
-
-
-def tabulate_pairs(model: Model, s: State) -> PairTables:
-    """The pair tables of the present positions, in the arrays of the state's last ones."""
-    p = s.particles
-    nl = s.neighbors
-    last = s.pair_tables
-    inner = tabulate(p.pos, nl.inner_offsets, nl.inner_indices, model.period,
-                     model.re_gradient, reuse=last.inner if last is not None else None)
-    outer = tabulate(p.pos, nl.offsets, nl.indices, model.period, model.re_laplacian,
-                     displacements=False, reuse=last.outer if last is not None else None)
-    return PairTables(inner, outer)
 
 
 def _impose(model: Model, s: State, rhs: np.ndarray, rows: np.ndarray,
