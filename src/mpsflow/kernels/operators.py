@@ -215,7 +215,10 @@ def _minimum_term(acc, data, pos, period, i, j, r2, w):
 @nb.njit(cache=True, inline="always")
 def _stabilized_term(acc, data, pos, period, i, j, r2, w):
     """The corrected difference (``g``, ``m``) of a ``source_j`` neighbour and the
-    repulsion (``s``) of a ``stabilizer_j`` one."""
+    repulsion (``s``) of a ``stabilizer_j`` one; the repulsion's weight (a root and a
+    division) only for pairs that can be inside its radius (``r2`` below ``data[6]``,
+    its square and a little more): the others would add 0, which leaves the sums as they
+    are."""
     coef, re_stabilizer, phi_hat = data[3], data[4], data[5]
     dim = pos.shape[1]
     (g0, g1, g2, s0, s1, s2,
@@ -223,7 +226,7 @@ def _stabilized_term(acc, data, pos, period, i, j, r2, w):
     x0 = component(pos, i, j, 0, period)
     x1 = component(pos, i, j, 1, period) if dim > 1 else 0.0
     x2 = component(pos, i, j, 2, period) if dim > 2 else 0.0
-    if data[2][j]:
+    if data[2][j] and r2 < data[6]:
         fs = coef * (data[0][i] - phi_hat) * weight(np.sqrt(r2), re_stabilizer) / r2
         s0 += fs * x0
         s1 += fs * x1
@@ -275,6 +278,8 @@ def stabilized_gradient(pos, phi, offsets, indices, re, n0, period, active_i, so
     n, dim = pos.shape
     coef = dim / n0
     zeros = (0.0,) * 15
+    # above this no pair is inside the repulsion's radius (a margin for the root's rounding)
+    close2 = re_stabilizer * re_stabilizer * (1.0 + 1e-10)
     for i in nb.prange(n):
         for d in range(dim):
             out[i, d] = 0.0
@@ -285,7 +290,7 @@ def stabilized_gradient(pos, phi, offsets, indices, re, n0, period, active_i, so
                                   period, re, minimum_j)
         else:
             phi_hat = each_tabled(_minimum_term, phi[i], (phi,), pos, table, i, minimum_j)
-        data = (phi, source_j, stabilizer_j, coef, re_stabilizer, phi_hat)
+        data = (phi, source_j, stabilizer_j, coef, re_stabilizer, phi_hat, close2)
         if table is None:
             acc = each_within(_stabilized_term, zeros, data, pos, offsets, indices, i,
                               period, re, (source_j, stabilizer_j))
