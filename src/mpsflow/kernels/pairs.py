@@ -265,11 +265,11 @@ def _fill_table(pos, offsets, indices, period, re, ends, table_indices, displace
 @nb.njit(cache=True, inline="always")
 def _fill_term(acc, data, pos, period, i, j, r2, w):
     """Store the pair at slot ``acc`` of the table; ``data = (indices, r2, w,
-    displacements)`` (the last empty without displacements)."""
+    displacements)`` (``r2`` and the displacements empty in a table of weights alone)."""
     data[0][acc] = j
-    data[1][acc] = r2
     data[2][acc] = w
     if data[3].shape[0] > 0:
+        data[1][acc] = r2
         for d in range(pos.shape[1]):
             data[3][acc, d] = component(pos, i, j, d, period)
     return acc + 1
@@ -281,9 +281,10 @@ def tabulate(pos, offsets, indices, period, re, displacements=True, reuse=None):
     ``0 < r2 <= re^2`` in slots ``starts[i]`` to ``ends[i]`` in the order of the list
     (:func:`each_tabled`; the slots are the list's, so one pass fills them).
     ``displacements`` ``(slots, dim)`` is ``r_j - r_i`` with the minimum image; without
-    ``displacements`` it is empty (for terms that read none, such as the scalar
-    Laplacian's).  ``reuse``, an earlier table, lends its arrays where they are large
-    enough (fresh memory costs a page fault a page, as much as the filling itself)."""
+    ``displacements`` it and ``r2`` are empty, the table keeps the weights alone (for
+    terms that read neither, such as the scalar Laplacian's, which :func:`each_tabled`
+    hands ``r2 = 0``).  ``reuse``, an earlier table, lends its arrays where they are
+    large enough (fresh memory costs a page fault a page, as much as the filling itself)."""
     n, dim = pos.shape
     slots = indices.shape[0]
     rows = slots if displacements else 0
@@ -298,9 +299,10 @@ def tabulate(pos, offsets, indices, period, re, displacements=True, reuse=None):
     ends = array(1, (n,), offsets.dtype)
     table_indices = array(2, (slots,), indices.dtype)
     table_displacements = array(3, (rows, dim), np.float64)
+    r2 = array(4, (rows,), np.float64)
     if not displacements:
         table_displacements = table_displacements[:0]
-    r2 = array(4, (slots,), np.float64)
+        r2 = r2[:0]
     w = array(5, (slots,), np.float64)
     _fill_table(pos, offsets, indices, period, re, ends, table_indices, table_displacements,
                 r2, w)
@@ -312,12 +314,14 @@ def each_tabled(term, acc, data, pos, table, i, source_j):
     """``acc`` after ``term`` over the pairs of ``i`` in the pair ``table`` (of
     :func:`tabulate`) with ``source_j``: :func:`each_within` over the list and radius the
     table was made from, from the stored values (``component`` reads the stored
-    displacement), so with the same bits."""
+    displacement), so with the same bits; a table of weights alone hands ``r2 = 0``."""
+    distances = table[4].shape[0] > 0
     for k in range(U(table[0][i]), U(table[1][i])):
         j = table[2][k]
         if not takes(source_j, j):
             continue
-        acc = term(acc, data, pos, (table[3], k), i, j, table[4][k], table[5][k])
+        acc = term(acc, data, pos, (table[3], k), i, j, table[4][k] if distances else 0.0,
+                   table[5][k])
     return acc
 
 

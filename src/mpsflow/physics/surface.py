@@ -50,7 +50,7 @@ class ZeroSurfacePressure:
     """``p = 0`` at the surface particles."""
 
     def values(self, pos, pressure, offsets, indices, re, n0, period, fluid, solid,
-               carriers, surface, number_density, out) -> np.ndarray | None:
+               carriers, surface, number_density, out, table=None) -> np.ndarray | None:
         """The Dirichlet values of the surface particles (none: all zero)."""
         return None
 
@@ -69,16 +69,17 @@ class ExtrapolatedSurfacePressure:
                                                       repr=False)
 
     def values(self, pos, pressure, offsets, indices, re, n0, period, fluid, solid,
-               carriers, surface, number_density, out) -> np.ndarray:
+               carriers, surface, number_density, out, table=None) -> np.ndarray:
         """``out`` ``(N,)``: ``(d0/2) |<grad p>|`` at fluid surface particles dense enough,
         0 elsewhere; ``pressure`` is the previous step's, ``re`` and ``n0`` the
-        gradient's radius and reference number density."""
+        gradient's radius and reference number density (``table``, a pair table of the
+        list at ``re``, gives the same bits)."""
         active = surface & fluid & (number_density >= self.min_density * self.n0)
         sources = carriers & ~(surface & solid)
         gradient = np.zeros_like(pos)
         ops.stabilized_gradient(pos, pressure, offsets, indices, re, n0, period, active,
                                 sources, sources, sources, 0.0, self.min_eigenvalue,
-                                gradient)
+                                gradient, table)
         np.multiply(0.5 * self.d0, np.sqrt((gradient * gradient).sum(axis=1)), out=out)
         out[~active] = 0.0
         if self.halo is not None:

@@ -21,13 +21,13 @@ def solve_pressure(model: Model, s: State, dt: float) -> SolveInfo:
         with per_particle():
             s.pair_tables = tabulate_pairs(model, s)
     tables = s.tables()
-    outer = tables.outer if tables is not None else None
+    inner, outer = (tables.inner, tables.outer) if tables is not None else (None, None)
     with per_particle():
         # the pressure of the surface particles, from the previous step's (physics/surface.py)
         known = model.surface_pressure.values(
             p.pos, p.pressure, nl.inner_offsets, nl.inner_indices, model.re_gradient,
             model.n0_gradient, model.period, s.fluid, s.solid, s.pressure_carrier,
-            p.free_surface, p.number_density, s.surface_values)
+            p.free_surface, p.number_density, s.surface_values, inner)
         # the weight of the density term and the divergence of the source (physics/source.py)
         relaxation, divergence = source.terms(model, s, dt)
         # walls whose pressure is set from the fluid are Dirichlet rows too
