@@ -438,3 +438,23 @@ def test_a_looser_solve_does_not_age_the_hierarchy():
         solver.solve(A, b, x0)
     assert solver._fewest == fewest and solver._lost == lost
     assert solver.setups == 1
+
+
+def test_the_passes_of_one_matrix_age_the_hierarchy_once():
+    """``reuse_steps`` counts matrices: the deferred correction solves one step's matrix
+    three times (``keep`` on all but the last), and counted as three steps the set-up
+    was rebuilt three times as often as for one solve a step (186 against 61 set-ups in
+    the same dam-break run).  Three passes a matrix over ``reuse_steps`` matrices use one
+    set-up; the next matrix builds the second."""
+    rng = np.random.default_rng(4)
+    A, b, _ = ppe(2, 20, rng)
+    solver = CompiledAMG(1e-8, 500, reuse_steps=4)
+    x0 = np.zeros_like(b)
+    for step in range(4):
+        M = A.copy()  # a new matrix each step, as the particles move
+        solver.solve(M, b, x0, tolerance=1e-2, keep=True)
+        solver.solve(M, b, x0, tolerance=1e-2, keep=True)
+        solver.solve(M, b, x0)
+        assert solver.setups == 1 and solver._age == step + 1
+    solver.solve(A.copy(), b, x0)
+    assert solver.setups == 2

@@ -181,8 +181,9 @@ class CompiledAMG(CompiledCG):
     The aggregates and prolongators are built by PyAMG and kept; every solve first
     forms the coarse matrices of the current matrix (Galerkin products), so an old
     hierarchy stays a good preconditioner while the particles move a little.  The
-    set-up is redone when ``reuse_steps`` solves have used it, when the iterations
-    lost to its age since it was built (above the fewest seen since) add up to
+    set-up is redone when ``reuse_steps`` matrices have used it (the passes of one
+    step's matrix, each after the first told by ``keep``, count once), when the
+    iterations lost to its age since it was built (above the fewest seen since) add up to
     ``rebuild_iterations`` (about what a set-up costs, in iterations), or when a
     solve does not converge (which is then repeated with the new hierarchy).
     """
@@ -261,7 +262,8 @@ class CompiledAMG(CompiledCG):
         dropped after the solve.  A solve to another ``tolerance`` is left out of the
         iterations that age the hierarchy (its count says nothing of it)."""
         tol = self.tolerance if tolerance is None else tolerance
-        built = self._stale(A)
+        again = self._kept is A  # a later pass of the same matrix: it does not age the set-up
+        built = self.hierarchy is None if again else self._stale(A)
         if built:
             self._build(A)
         x = np.array(x0, dtype=np.float64, copy=True)
@@ -278,7 +280,8 @@ class CompiledAMG(CompiledCG):
         else:
             self.hierarchy.release()
             self._kept = None
-        self._age += 1
+        if not again or built:
+            self._age += 1
         if it > 0 and tolerance is None:  # a zero right-hand side says nothing either
             if self._fewest is None or it < self._fewest:
                 self._fewest = it
