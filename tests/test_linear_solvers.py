@@ -458,3 +458,21 @@ def test_the_passes_of_one_matrix_age_the_hierarchy_once():
         assert solver.setups == 1 and solver._age == step + 1
     solver.solve(A.copy(), b, x0)
     assert solver.setups == 2
+
+
+def test_the_passes_of_one_matrix_share_the_pyamg_hierarchy():
+    """As for the compiled multigrid: the later passes of one matrix (after a solve with
+    ``keep``) reuse the PyAMG hierarchy and do not age it, so ``reuse_steps`` matrices
+    share one set-up."""
+    from mpsflow.solvers.linear import AMGCG
+
+    rng = np.random.default_rng(5)
+    A, b, _ = ppe(2, 20, rng)
+    solver = AMGCG(1e-8, 500, reuse_steps=3)
+    x0 = np.zeros_like(b)
+    setups = []
+    for _ in range(4):
+        M = A.copy()
+        for keep in (True, True, False):
+            setups.append(solver.solve(M, b, x0, keep=keep)[1].setup)
+    assert setups == [True] + [False] * 8 + [True, False, False]

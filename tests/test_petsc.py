@@ -182,3 +182,26 @@ def test_a_reused_petsc_set_up_is_rebuilt_on_time_and_on_a_new_size():
         assert info.converged and np.linalg.norm(b - A @ x) <= 1.01e-8 * np.linalg.norm(b)
         setups.append(info.setup)
     assert setups == [True, False, True, True, False, True]
+
+
+def test_the_passes_of_one_matrix_share_the_petsc_set_up():
+    """The gradient-divergence correction solves one step's matrix three times (``keep``
+    on all but the last). With the default ``reuse_steps = 1`` each solve had built its
+    own GAMG set-up of the same matrix; the later passes now reuse the first's, which
+    gives the same solutions (the set-up is deterministic, so the preconditioner is the
+    same), and the next matrix builds anew."""
+    from test_linear_solvers import ppe
+
+    from mpsflow.solvers.petsc import PetscCG
+
+    rng = np.random.default_rng(1)
+    A, b, _ = ppe(2, 30, rng)
+    shared, fresh = PetscCG(1e-8, 500), PetscCG(1e-8, 500)
+    x0 = np.zeros_like(b)
+    for k, keep in enumerate((True, True, False)):
+        x, info = shared.solve(A, b + k, x0, keep=keep)
+        y, _ = fresh.solve(A, b + k, x0)
+        assert info.setup == (k == 0) and info.converged
+        assert np.array_equal(x, y)
+    assert shared.setups == 1 and fresh.setups == 3
+    assert shared.solve(A.copy(), b, x0)[1].setup and shared.setups == 2

@@ -8,8 +8,9 @@ given to :func:`mpsflow.solvers.petsc.assemble` as this rank's rows of an MPIAIJ
 matrix.  Conjugate gradients preconditioned by GAMG then solve it with the serial
 solver's settings (:class:`~mpsflow.solvers.petsc.PetscCG`): the unpreconditioned
 residual test ``|r| <= tolerance |b|``, warm start from the previous pressure, a new
-preconditioner every solve.  The values returned at the halo rows are the warm start;
-the caller refreshes them from their owners.
+preconditioner every matrix (the later passes of one matrix, each after a solve with
+``keep``, reuse its PETSc matrix and preconditioner).  The values returned at the halo
+rows are the warm start; the caller refreshes them from their owners.
 
 Repeatable to the bit: GAMG forms its coarse matrices with ``MatPtAP``, whose default
 algorithm adds the contributions of other ranks in the order their messages arrive,
@@ -45,6 +46,7 @@ class DistributedPetscCG(PetscCG):
         self.global_rows = np.zeros(0, dtype=np.int64)
         self.owned_rows = 0
         self.n_global = 0
+        self._M = None  # the distributed matrix of the last solve with keep
 
     def set_rows(self, global_rows: np.ndarray, owned_rows: int, n_global: int) -> None:
         """``global_rows[i]``: the global row of local row ``i``; the first
@@ -57,6 +59,10 @@ class DistributedPetscCG(PetscCG):
               tolerance: float | None = None):
         PETSc = self.PETSc
         k = self.owned_rows
+        # a later pass of the matrix of a solve with keep (the passes of the
+        # gradient-divergence correction): its PETSc matrix and set-up serve again
+        again = self._kept is A and self._ksp is not None
+        self._kept = A if keep else None
         A = sp.csr_matrix(A)
         # a copy of the owned rows' values: sorting the renumbered columns below permutes
         # them, and the caller may solve with the same matrix again (the passes of the
@@ -69,8 +75,13 @@ class DistributedPetscCG(PetscCG):
         x = np.array(x0, dtype=np.float64, copy=True)
         bnorm = float(np.sqrt(self.comm.tompi4py().allreduce(float(bb @ bb))))
         if bnorm == 0.0:
+            self._release()
             return np.zeros_like(x), SolveInfo(0, 0.0, True)
-        M = assemble(own.indptr, own.indices, own.data, self.n_global, comm=self.comm)
+        if not again and self._M is not None:  # kept for a pass that did not come
+            self._M.destroy()
+            self._M = None
+        M = self._M if again else assemble(own.indptr, own.indices, own.data,
+                                           self.n_global, comm=self.comm)
         xk = x[:k].copy()
         size = (k, self.n_global)
         pb = PETSc.Vec().createWithArray(bb, size=size, comm=self.comm)
@@ -79,7 +90,12 @@ class DistributedPetscCG(PetscCG):
         if self._ptap:
             options["matptap_via"] = "allatonce"
         try:
-            iterations, ok = self._run(M, pb, px, bnorm, True, tolerance)
+            iterations, ok = self._run(M, pb, px, bnorm, not again, tolerance)
+            if not ok and again:  # cannot happen with the same matrix; as in PetscCG
+                again = False
+                xk[:] = x[:k]
+                more, ok = self._run(M, pb, px, bnorm, True, tolerance)
+                iterations += more
         finally:
             if self._ptap:
                 options.delValue("matptap_via")
@@ -88,8 +104,19 @@ class DistributedPetscCG(PetscCG):
         r.axpy(-1.0, pb)
         residual = r.norm() / bnorm
         x[:k] = xk
-        for obj in (self._ksp, M, pb, px, r):
+        for obj in (pb, px, r):
             obj.destroy()
-        self._ksp = None
-        self.setups += 1
-        return x, SolveInfo(int(iterations), float(residual), bool(ok), True)
+        self._M = M
+        if not keep:
+            self._release()
+        if not again:
+            self.setups += 1
+        return x, SolveInfo(int(iterations), float(residual), bool(ok), not again)
+
+    def _release(self) -> None:
+        """Free the kept matrix and set-up (collective, as their creation was)."""
+        for obj in (self._ksp, self._M):
+            if obj is not None:
+                obj.destroy()
+        self._ksp = self._M = None
+        self._kept = None

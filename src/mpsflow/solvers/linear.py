@@ -91,7 +91,8 @@ class AMGCG(_CG):
 
     The hierarchy is built from one step's matrix and reused for ``reuse_steps``
     steps (the particles move little, so the old hierarchy stays a good
-    preconditioner), or rebuilt early when the iteration count doubles.
+    preconditioner), or rebuilt early when the iteration count doubles.  The later
+    passes of one matrix (each after a solve with ``keep``) count as one step.
     """
 
     name = "pyamg-cg"
@@ -103,10 +104,14 @@ class AMGCG(_CG):
         self._age = 0
         self._base_iterations = None
         self._last_iterations = 0
+        self._kept = None  # the matrix of the last solve with keep
+        self._again = False  # this solve is a later pass of that matrix
 
     def preconditioner(self, A):
         import pyamg
 
+        if self._again and self._ml is not None:  # the same matrix: the same hierarchy
+            return self._ml.aspreconditioner(cycle="V"), False
         stale = (
             self._ml is None
             or self._ml.levels[0].A.shape != A.shape
@@ -123,6 +128,8 @@ class AMGCG(_CG):
         return self._ml.aspreconditioner(cycle="V"), stale
 
     def solve(self, A, b, x0, *, keep: bool = False, tolerance: float | None = None):
+        self._again = self._kept is A
+        self._kept = A if keep else None
         x, info = super().solve(A, b, x0, tolerance=tolerance)
         if tolerance is None:  # a looser solve says nothing of the hierarchy's age
             self._last_iterations = info.iterations

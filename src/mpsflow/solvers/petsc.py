@@ -112,8 +112,10 @@ class PetscCG:
     """Conjugate gradients preconditioned by PETSc's algebraic multigrid.
 
     ``preconditioner``: ``"gamg"`` (PETSc's smoothed aggregation) or ``"hypre"``
-    (BoomerAMG, where PETSc has hypre).  ``reuse_steps``: solves a preconditioner
-    serves before it is rebuilt (1, the default: rebuilt for every solve).  Extra
+    (BoomerAMG, where PETSc has hypre).  ``reuse_steps``: matrices a preconditioner
+    serves before it is rebuilt (1, the default: rebuilt for every matrix).  The later
+    passes of one matrix (each after a solve with ``keep``, the passes of the
+    gradient-divergence correction) reuse its preconditioner and count once.  Extra
     PETSc options can be given in the environment (``PETSC_OPTIONS``) under the prefix
     ``mpsflow_p_``, e.g. ``-mpsflow_p_pc_gamg_threshold 0.02``.
     """
@@ -139,6 +141,7 @@ class PetscCG:
         self._rows = -1
         self._age = 0
         self._A = None
+        self._kept = None  # the matrix of the last solve with keep
 
     def state_dict(self) -> dict:
         """Nothing: PETSc's hierarchy cannot be stored; a resumed run builds a new one."""
@@ -186,6 +189,8 @@ class PetscCG:
             return np.zeros_like(b), SolveInfo(0, 0.0, True)
         PETSc = self.PETSc
         n = A.shape[0]
+        again = self._kept is A and self._ksp is not None  # a later pass of that matrix
+        self._kept = A if keep else None
         A = sp.csr_matrix(A)
         A.sort_indices()
         bb = np.ascontiguousarray(b, dtype=np.float64)
@@ -193,7 +198,8 @@ class PetscCG:
         M = assemble(A.indptr, A.indices, A.data, n)
         pb = PETSc.Vec().createWithArray(bb, comm=PETSc.COMM_SELF)
         px = PETSc.Vec().createWithArray(x, comm=PETSc.COMM_SELF)
-        built = self._ksp is None or self._rows != n or self._age >= self.reuse_steps
+        built = self._ksp is None or self._rows != n or (
+            not again and self._age >= self.reuse_steps)
         bnorm = float(np.linalg.norm(bb))
         it, ok = self._run(M, pb, px, bnorm, built, tolerance)
         total = it
@@ -205,12 +211,13 @@ class PetscCG:
         if built:
             self.setups += 1
             self._age = 0
-        self._age += 1
+        if built or not again:
+            self._age += 1
         self._rows = n
         if self._A is not None:
             self._A.destroy()  # PETSc keeps what the reused preconditioner still needs
         self._A = M
-        if self._age >= self.reuse_steps:  # the next solve builds anew: free this set-up
+        if self._age >= self.reuse_steps and not keep:  # the next builds anew: free this
             self._ksp.destroy()
             self._ksp = None
             self._A.destroy()
