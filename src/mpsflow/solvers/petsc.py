@@ -10,7 +10,8 @@ previous pressure is the initial guess.
 
 The matrix is assembled each step from the rows of the SciPy CSR matrix
 (:func:`assemble`, which takes a rank's own rows so that the same code serves a
-distributed matrix).  The preconditioner is rebuilt for every solve: PETSc can keep
+distributed matrix).  The preconditioner is rebuilt for every matrix (the later passes
+of one matrix, each after a solve with ``keep``, reuse it): PETSc can keep
 one for later matrices (``reuse_steps`` > 1, rebuilt at once when a solve with the old
 one does not converge, which is then repeated), but it keeps the old coarse matrices
 too, unlike the compiled multigrid, whose coarse matrices follow the current matrix;
@@ -25,7 +26,7 @@ install it (``scripts/install-petsc.sh`` in the source tree).
 PETSc's multigrid set-up cannot be written to a checkpoint (``state_dict()`` is
 empty): a run on ``petsc`` resumes with a new set-up, so it is guaranteed to go on
 only to within the solver tolerance, not bit for bit.  With the default set-up for
-every solve nothing but the warm start (which the checkpoint holds) passes from one
+every matrix nothing but the warm start (which the checkpoint holds) passes from one
 solve to the next, and PETSc's set-up is deterministic, so a resumed run has been the
 same bit for bit (tests/test_petsc.py); a reused set-up (``reuse_steps`` > 1) is not.
 """
