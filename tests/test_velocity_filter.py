@@ -124,7 +124,8 @@ def test_the_filter_over_the_inner_list_gives_the_full_lists_bits(dim, rng):
     """The explicit stage hands the filter the inner neighbour list where the filter's
     radius is no longer than the short one (stages/explicit.py): its rows hold the same
     pairs within that radius, sorted as the full list's, so the change is the same to
-    the bit with half the candidates."""
+    the bit with half the candidates; so is it over a pair table of that list."""
+    from mpsflow.kernels.pairs import tabulate
     from mpsflow.neighbors import build_lists
 
     n = 400 if dim == 2 else 1500  # periodic in x, at least three search radii long
@@ -141,6 +142,12 @@ def test_the_filter_over_the_inner_list_gives_the_full_lists_bits(dim, rng):
     filt.change(pos, vel, lists.offsets, lists.indices, period, fluid, every, full)
     filt.change(pos, vel, lists.inner_offsets, lists.inner_indices, period, fluid, every,
                 inner)
+    tabled = np.empty((n, dim))  # and over a pair table of the inner list, as the stage
+    table = tabulate(pos, lists.inner_offsets, lists.inner_indices, period, filt.re,
+                     displacements=False)
+    filt.change(pos, vel, lists.inner_offsets, lists.inner_indices, period, fluid, every,
+                tabled, table)
     assert lists.inner_indices.shape[0] < 0.6 * lists.indices.shape[0]
     assert np.count_nonzero(full[fluid]) > 0.9 * full[fluid].size
     assert np.array_equal(full, inner)
+    assert np.array_equal(full, tabled)

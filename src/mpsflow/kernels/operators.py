@@ -90,11 +90,11 @@ def scalar_gradient(pos, phi, offsets, indices, re, n0, period, active_i, source
 
 @nb.njit(cache=True, parallel=True)
 def vector_laplacian(pos, u, offsets, indices, re, n0, lambda0, period, active_i,
-                     source_j, out):
+                     source_j, out, table=None):
     """Laplacian of a vector field (eq. 4) at the particles with ``active_i``.
 
     ``<lap u>_i = (2d/(lambda0 n0)) sum_j (u_j - u_i) w(|r_ij|; re)``; ``u`` and ``out``
-    are ``(N, dim)``, inactive rows zero.
+    are ``(N, dim)``, inactive rows zero.  ``table`` as in :func:`scalar_laplacian`.
     """
     n, dim = pos.shape
     coef = 2.0 * dim / (lambda0 * n0)
@@ -104,8 +104,12 @@ def vector_laplacian(pos, u, offsets, indices, re, n0, lambda0, period, active_i
             out[i, d] = 0.0
         if not active_i[i]:
             continue
-        acc = each_within(vector_difference, (0.0, 0.0, 0.0), data, pos, offsets, indices,
-                          i, period, re, source_j)
+        if table is None:  # numba compiles one branch, by the type of table
+            acc = each_within(vector_difference, (0.0, 0.0, 0.0), data, pos, offsets,
+                              indices, i, period, re, source_j)
+        else:
+            acc = each_tabled(vector_difference, (0.0, 0.0, 0.0), data, pos, table, i,
+                              source_j)
         store(out, i, acc, coef)
 
 

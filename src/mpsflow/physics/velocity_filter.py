@@ -40,7 +40,7 @@ class NoVelocityFilter:
     active = False
 
     def change(self, pos, vel, offsets, indices, period, fluid, everyone,
-               out) -> None:  # pragma: no cover - never called
+               out, table=None) -> None:  # pragma: no cover - never called
         raise RuntimeError("NoVelocityFilter has no change")
 
 
@@ -60,16 +60,18 @@ class BiLaplacianFilter:
     halo: Callable[[np.ndarray], None] | None = field(default=None, compare=False,
                                                       repr=False)
 
-    def change(self, pos, vel, offsets, indices, period, fluid, everyone, out) -> None:
+    def change(self, pos, vel, offsets, indices, period, fluid, everyone, out,
+               table=None) -> None:
         """``out`` (N, dim): the velocity change of one step at fluid particles, zero
-        elsewhere."""
+        elsewhere; ``table``, a pair table of the list at ``re``
+        (:func:`mpsflow.kernels.pairs.tabulate`), gives the same bits."""
         first = np.zeros_like(vel)
         ops.vector_laplacian(pos, vel, offsets, indices, self.re, self.n0, self.lambda0,
-                             period, fluid, everyone, first)
+                             period, fluid, everyone, first, table)
         if self.halo is not None:
             self.halo(first)
         ops.vector_laplacian(pos, first, offsets, indices, self.re, self.n0, self.lambda0,
-                             period, fluid, fluid, out)
+                             period, fluid, fluid, out, table)
         out *= -self.strength * self.d0 ** 4
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from ..kernels.pairs import tabulate
 from ..state import Model, State, per_particle, timed
 from .neighbors import short_radius
 
@@ -40,6 +41,10 @@ def _filter(model: Model, s: State) -> None:
     if model.velocity_filter.re <= short_radius(model):
         offsets, indices = nl.inner_offsets, nl.inner_indices
     with per_particle():
+        # its two Laplacians over one pair table of these positions (the same bits)
+        table = s.table_arrays["filter"] = tabulate(
+            p.pos, offsets, indices, model.period, model.velocity_filter.re,
+            displacements=False, reuse=s.table_arrays.get("filter"))
         model.velocity_filter.change(p.pos, p.vel, offsets, indices, model.period,
-                                     s.fluid, s.everyone, s.work)
+                                     s.fluid, s.everyone, s.work, table)
     p.vel += s.work
