@@ -89,3 +89,35 @@ def test_the_defect_reads_the_surface_at_its_dirichlet_values():
     assert np.abs(at_zero[below] - reference[below]).max() > 1.0  # what the values fix
     deep = rows & (part.pos[:, 1] < 0.2 - 5.5 * p.particle_distance)  # beyond their reach
     assert np.array_equal(at_zero[deep], reference[deep])
+
+
+def test_the_pair_tables_live_from_the_pressure_stage_to_the_correction():
+    """The pressure stage of the consistent scheme makes the pair tables of the predicted
+    positions, and the correction stage, which moves the particles, marks them stale: a
+    stage after it (or the next step before its own pressure stage) never reads pairs
+    of old positions.  Within the step the defect reads the tables' pairs, so it gives
+    what the neighbour lists give, to the bit, at those positions."""
+    case = get_case("hydrostatic")
+    p = case.parameters(scheme={"name": "consistent"})
+    parts = build(p, case.build(p))
+    model, s = parts.model, parts.state
+    assert s.tables() is None
+    step(model, s, 1e-3)
+    tables = s.pair_tables
+    assert tables is not None and not tables.current and s.tables() is None
+    step(model, s, 1e-3)
+    assert s.pair_tables is not tables and s.tables() is None  # made anew each step
+    part = s.particles
+    known = np.zeros(part.n)
+    from_lists = model.laplacian_correction.defect(model, s, part.free_surface, known)
+    from mpsflow.stages.neighbors import tabulate_pairs
+
+    s.pair_tables = tabulate_pairs(model, s)  # of the present positions
+    from_tables = model.laplacian_correction.defect(model, s, part.free_surface, known)
+    assert np.count_nonzero(from_lists) > part.n // 4
+    assert np.array_equal(from_lists, from_tables)
+    # the 1999 scheme makes none
+    p99 = case.parameters(scheme={"name": "gotoh-1999"})
+    parts99 = build(p99, case.build(p99))
+    step(parts99.model, parts99.state, 1e-3)
+    assert parts99.state.pair_tables is None
