@@ -19,7 +19,7 @@ import numpy as np
 from .pairs import (
     component,
     each_candidate,
-    each_tabled,
+    each_pair,
     each_within,
     pair_weight,
     scalar_sums,
@@ -104,12 +104,8 @@ def vector_laplacian(pos, u, offsets, indices, re, n0, lambda0, period, active_i
             out[i, d] = 0.0
         if not active_i[i]:
             continue
-        if table is None:  # numba compiles one branch, by the type of table
-            acc = each_within(vector_difference, (0.0, 0.0, 0.0), data, pos, offsets,
-                              indices, i, period, re, source_j)
-        else:
-            acc = each_tabled(vector_difference, (0.0, 0.0, 0.0), data, pos, table, i,
-                              source_j)
+        acc = each_pair(vector_difference, (0.0, 0.0, 0.0), data, pos, offsets, indices, i,
+                        period, re, source_j, table)
         store(out, i, acc, coef)
 
 
@@ -289,18 +285,11 @@ def stabilized_gradient(pos, phi, offsets, indices, re, n0, period, active_i, so
             out[i, d] = 0.0
         if not active_i[i]:
             continue
-        if table is None:  # numba compiles one branch, by the type of table
-            phi_hat = each_within(_minimum_term, phi[i], (phi,), pos, offsets, indices, i,
-                                  period, re, minimum_j)
-        else:
-            phi_hat = each_tabled(_minimum_term, phi[i], (phi,), pos, table, i, minimum_j)
+        phi_hat = each_pair(_minimum_term, phi[i], (phi,), pos, offsets, indices, i, period,
+                            re, minimum_j, table)
         data = (phi, source_j, stabilizer_j, coef, re_stabilizer, phi_hat, close2)
-        if table is None:
-            acc = each_within(_stabilized_term, zeros, data, pos, offsets, indices, i,
-                              period, re, (source_j, stabilizer_j))
-        else:
-            acc = each_tabled(_stabilized_term, zeros, data, pos, table, i,
-                              (source_j, stabilizer_j))
+        acc = each_pair(_stabilized_term, zeros, data, pos, offsets, indices, i, period, re,
+                        (source_j, stabilizer_j), table)
         g = _corrected(acc, dim, min_eigenvalue)
         for d in range(dim):
             out[i, d] = g[d] + acc[3 + d]

@@ -49,7 +49,8 @@ displacements, squared distances and weights, for the operators evaluated severa
 at the same positions (the pressure stage's deferred correction,
 :mod:`mpsflow.physics.consistency`): :func:`each_tabled` hands the same terms the stored
 values, in the order of the list, so they give the same bits as :func:`each_within`
-without computing a distance again.
+without computing a distance again.  A kernel that can take a table calls
+:func:`each_pair`, which is the one or the other by the table's type (``None``: the list).
 ``component`` reads the table's displacement where ``period`` is the pair's
 ``(displacements, k)``.
 
@@ -217,16 +218,14 @@ def scalar_sums(term, data, coef, pos, offsets, indices, re, period, active_i, s
     ``active_i``, zero elsewhere: the one loop of the operators with a scalar per
     particle (the scalar Laplacian, the divergence, the rate of the number density, the
     linear fit's Laplacian).  ``out`` is ``(N,)``.  With a pair ``table`` of the list at
-    ``re`` (:func:`tabulate`) the loop is :func:`each_tabled`, with the same bits."""
+    ``re`` (:func:`tabulate`) the loop is :func:`each_tabled` (:func:`each_pair`), with the
+    same bits."""
     for i in nb.prange(pos.shape[0]):
         out[i] = 0.0
         if not active_i[i]:
             continue
-        if table is None:  # numba compiles one branch, by the type of table
-            out[i] = coef * each_within(term, 0.0, data, pos, offsets, indices, i, period,
-                                        re, source_j)
-        else:
-            out[i] = coef * each_tabled(term, 0.0, data, pos, table, i, source_j)
+        out[i] = coef * each_pair(term, 0.0, data, pos, offsets, indices, i, period, re,
+                                  source_j, table)
 
 
 @nb.njit(cache=True, inline="always")
@@ -323,6 +322,16 @@ def each_tabled(term, acc, data, pos, table, i, source_j):
         acc = term(acc, data, pos, (table[3], k), i, j, table[4][k] if distances else 0.0,
                    table[5][k])
     return acc
+
+
+@nb.njit(cache=True, inline="always")
+def each_pair(term, acc, data, pos, offsets, indices, i, period, re, source_j, table):
+    """:func:`each_within` over the list, or :func:`each_tabled` over its pair ``table``
+    where one is given (the same bits); numba compiles one of the two, by the type of
+    ``table``."""
+    if table is None:
+        return each_within(term, acc, data, pos, offsets, indices, i, period, re, source_j)
+    return each_tabled(term, acc, data, pos, table, i, source_j)
 
 
 @nb.njit(cache=True, inline="always")

@@ -23,7 +23,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..kernels import U
-from ..kernels.pairs import each_candidate, each_tabled, each_within, inside
+from ..kernels.pairs import each_candidate, each_pair, inside
 
 
 @nb.njit(cache=True, inline="always")
@@ -101,12 +101,9 @@ def _fill(pos, offsets, indices, re, period, row_of, dirichlet, number_density, 
             lengths[r] = 1 if stop > start else -1
             rhs[r] = 0.0
             continue
-        first = (diag_shift, np.int64(-1), start, np.int64(-1), r, stop)
-        if table is None:  # numba compiles one branch, by the type of table
-            diag, at, p, _, _, _ = each_within(_row_term, first, data, pos, offsets, indices,
-                                               i, period, re, row_of)
-        else:
-            diag, at, p, _, _, _ = each_tabled(_row_term, first, data, pos, table, i, row_of)
+        diag, at, p, _, _, _ = each_pair(
+            _row_term, (diag_shift, np.int64(-1), start, np.int64(-1), r, stop), data, pos,
+            offsets, indices, i, period, re, row_of, table)
         if at < 0:
             at = p
             p += 1
@@ -268,11 +265,8 @@ def add_dirichlet_values(pos, offsets, indices, re, period, row_of, dirichlet, v
         r = row_of[i]
         if r < 0 or dirichlet[i]:
             continue
-        if table is None:  # numba compiles one branch, by the type of table
-            rhs[r] += coef_lap * each_within(_known_term, 0.0, data, pos, offsets, indices,
-                                             i, period, re, None)
-        else:
-            rhs[r] += coef_lap * each_tabled(_known_term, 0.0, data, pos, table, i, None)
+        rhs[r] += coef_lap * each_pair(_known_term, 0.0, data, pos, offsets, indices, i,
+                                       period, re, None, table)
 
 
 def laplacian_coefficient(dim: int, lambda0: float, n0_laplacian: float,
