@@ -63,25 +63,26 @@ class DistributedPetscCG(PetscCG):
         # gradient-divergence correction): its PETSc matrix and set-up serve again
         again = self._kept is A and self._ksp is not None
         self._kept = A if keep else None
-        A = sp.csr_matrix(A)
-        # a copy of the owned rows' values: sorting the renumbered columns below permutes
-        # them, and the caller may solve with the same matrix again (the passes of the
-        # gradient-divergence correction)
-        own = sp.csr_matrix((A.data[:A.indptr[k]].copy(),
-                             self.global_rows[A.indices[:A.indptr[k]]],
-                             A.indptr[:k + 1]), shape=(k, self.n_global))
-        own.sort_indices()
         bb = np.ascontiguousarray(b[:k], dtype=np.float64)
         x = np.array(x0, dtype=np.float64, copy=True)
         bnorm = float(np.sqrt(self.comm.tompi4py().allreduce(float(bb @ bb))))
         if bnorm == 0.0:
             self._release()
             return np.zeros_like(x), SolveInfo(0, 0.0, True)
-        if not again and self._M is not None:  # kept for a pass that did not come
-            self._M.destroy()
-            self._M = None
-        M = self._M if again else assemble(own.indptr, own.indices, own.data,
-                                           self.n_global, comm=self.comm)
+        if not again:
+            if self._M is not None:  # kept for a pass that did not come
+                self._M.destroy()
+            A = sp.csr_matrix(A)
+            # a copy of the owned rows' values: sorting the renumbered columns below
+            # permutes them, and the caller may solve with the same matrix again (the
+            # passes of the gradient-divergence correction)
+            own = sp.csr_matrix((A.data[:A.indptr[k]].copy(),
+                                 self.global_rows[A.indices[:A.indptr[k]]],
+                                 A.indptr[:k + 1]), shape=(k, self.n_global))
+            own.sort_indices()
+            self._M = assemble(own.indptr, own.indices, own.data, self.n_global,
+                               comm=self.comm)
+        M = self._M
         xk = x[:k].copy()
         size = (k, self.n_global)
         pb = PETSc.Vec().createWithArray(bb, size=size, comm=self.comm)
@@ -106,7 +107,6 @@ class DistributedPetscCG(PetscCG):
         x[:k] = xk
         for obj in (pb, px, r):
             obj.destroy()
-        self._M = M
         if not keep:
             self._release()
         if not again:

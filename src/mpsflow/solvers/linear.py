@@ -110,9 +110,9 @@ class AMGCG(_CG):
     def preconditioner(self, A):
         import pyamg
 
-        if self._again and self._ml is not None:  # the same matrix: the same hierarchy
-            return self._ml.aspreconditioner(cycle="V"), False
-        stale = (
+        # a later pass of the same matrix: the same hierarchy, not aged
+        again = self._again and self._ml is not None
+        stale = not again and (
             self._ml is None
             or self._ml.levels[0].A.shape != A.shape
             or self._age >= self.reuse_steps
@@ -124,7 +124,8 @@ class AMGCG(_CG):
                                      symmetry="symmetric", max_coarse=500)
             self._age = 0
             self._base_iterations = None
-        self._age += 1
+        if not again:
+            self._age += 1
         return self._ml.aspreconditioner(cycle="V"), stale
 
     def solve(self, A, b, x0, *, keep: bool = False, tolerance: float | None = None):
@@ -270,7 +271,7 @@ class CompiledAMG(CompiledCG):
         iterations that age the hierarchy (its count says nothing of it)."""
         tol = self.tolerance if tolerance is None else tolerance
         again = self._kept is A  # a later pass of the same matrix: it does not age the set-up
-        built = self.hierarchy is None if again else self._stale(A)
+        built = not again and self._stale(A)
         if built:
             self._build(A)
         x = np.array(x0, dtype=np.float64, copy=True)

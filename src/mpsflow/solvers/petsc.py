@@ -196,7 +196,8 @@ class PetscCG:
         A.sort_indices()
         bb = np.ascontiguousarray(b, dtype=np.float64)
         x = np.array(x0, dtype=np.float64, copy=True)
-        M = assemble(A.indptr, A.indices, A.data, n)
+        # a later pass solves with the PETSc matrix of the first (kept with the set-up)
+        M = self._A if again else assemble(A.indptr, A.indices, A.data, n)
         pb = PETSc.Vec().createWithArray(bb, comm=PETSc.COMM_SELF)
         px = PETSc.Vec().createWithArray(x, comm=PETSc.COMM_SELF)
         built = self._ksp is None or self._rows != n or (
@@ -215,7 +216,7 @@ class PetscCG:
         if built or not again:
             self._age += 1
         self._rows = n
-        if self._A is not None:
+        if self._A is not None and self._A is not M:
             self._A.destroy()  # PETSc keeps what the reused preconditioner still needs
         self._A = M
         if self._age >= self.reuse_steps and not keep:  # the next builds anew: free this
