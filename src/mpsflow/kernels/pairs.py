@@ -286,7 +286,6 @@ def tabulate(pos, offsets, indices, period, re, displacements=True, reuse=None):
     large enough (fresh memory costs a page fault a page, as much as the filling itself)."""
     n, dim = pos.shape
     slots = indices.shape[0]
-    rows = slots if displacements else 0
 
     def array(k, shape, dtype):
         old = reuse[k] if reuse is not None else None
@@ -297,11 +296,11 @@ def tabulate(pos, offsets, indices, period, re, displacements=True, reuse=None):
 
     ends = array(1, (n,), offsets.dtype)
     table_indices = array(2, (slots,), indices.dtype)
-    table_displacements = array(3, (rows, dim), np.float64)
-    r2 = array(4, (rows,), np.float64)
-    if not displacements:
-        table_displacements = table_displacements[:0]
-        r2 = r2[:0]
+    if displacements:
+        table_displacements = array(3, (slots, dim), np.float64)
+        r2 = array(4, (slots,), np.float64)
+    else:  # empty: nothing to lend
+        table_displacements, r2 = np.empty((0, dim)), np.empty(0)
     w = array(5, (slots,), np.float64)
     _fill_table(pos, offsets, indices, period, re, ends, table_indices, table_displacements,
                 r2, w)
